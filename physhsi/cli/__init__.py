@@ -1,0 +1,1 @@
+"""The `physhsi` command line: one entry point, one module per subcommand."""

@@ -1,0 +1,201 @@
+"""Load, override, validate and dump configs.
+
+A config file is YAML whose keys mirror the dataclasses in `physhsi.config.schema`; it only overrides
+defaults. Unknown keys and wrong types raise `ConfigError` naming the key path and the file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from physhsi.config.schema import Config
+from physhsi.errors import ConfigError
+
+T = TypeVar("T")
+
+
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", str(tp))
+
+
+def _coerce_scalar(tp: type, value: Any, where: str) -> Any:
+    """Returns `value` as `tp` (bool/int/float/str), refusing lossy or surprising conversions."""
+    if tp is bool:
+        if isinstance(value, bool):
+            return value
+    elif tp is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+    elif tp is float:
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            return float(value)
+    elif tp is str:
+        if isinstance(value, str):
+            return value
+    else:  # pragma: no cover - schema uses only the types above
+        raise ConfigError(f"{where}: unsupported schema type {tp!r}")
+    raise ConfigError(f"{where}: expected {_type_name(tp)}, got {type(value).__name__} {value!r}")
+
+
+def _coerce(tp: Any, value: Any, where: str) -> Any:
+    """Returns `value` converted to the annotated type `tp`, or raises ConfigError naming `where`."""
+    if dataclasses.is_dataclass(tp) and isinstance(tp, type):
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{where}: expected a mapping of {tp.__name__} fields, got {value!r}")
+        return build(tp, value, where)
+    origin = typing.get_origin(tp)
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, Sequence) or isinstance(value, str):
+            raise ConfigError(f"{where}: expected a list, got {type(value).__name__} {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(args[0], v, f"{where}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError(f"{where}: expected a list of {len(args)} values, got {len(value)}")
+        return tuple(_coerce(a, v, f"{where}[{i}]") for i, (a, v) in enumerate(zip(args, value, strict=True)))
+    if origin in (typing.Union, types.UnionType):
+        errors = []
+        for arg in typing.get_args(tp):
+            if arg is type(None):
+                if value is None:
+                    return None
+                continue
+            try:
+                return _coerce(arg, value, where)
+            except ConfigError as exc:
+                errors.append(str(exc))
+        raise ConfigError(errors[0] if errors else f"{where}: expected None, got {value!r}")
+    return _coerce_scalar(tp, value, where)
+
+
+def build(cls: type[T], data: Mapping[str, Any], where: str = "") -> T:
+    """Returns an instance of dataclass `cls` from defaults overridden by `data` (nested mappings)."""
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        path = f"{where}.{key}" if where else str(key)
+        if key not in names:
+            valid = ", ".join(sorted(names))
+            raise ConfigError(f"unknown config key '{path}' (valid keys here: {valid})")
+        kwargs[key] = _coerce(hints[key], value, path)
+    return cls(**kwargs)
+
+
+def to_dict(obj: Any) -> Any:
+    """Returns a plain YAML-ready structure (dicts, lists, scalars) for a config dataclass."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, tuple):
+        return [to_dict(v) for v in obj]
+    return obj
+
+
+def _deep_merge(base: dict[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in extra.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = _deep_merge(dict(out[key]), value)
+        else:
+            out[key] = value
+    return out
+
+
+def parse_set(item: str) -> dict[str, Any]:
+    """Returns the nested override mapping for one `a.b.c=value` string; the value is parsed as YAML."""
+    if "=" not in item:
+        raise ConfigError(f"--set '{item}': expected KEY.PATH=VALUE")
+    key, raw = item.split("=", 1)
+    parts = key.strip().split(".")
+    if not key.strip() or any(not p for p in parts):
+        raise ConfigError(f"--set '{item}': empty key")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"--set '{item}': value is not valid YAML ({exc})") from exc
+    nested: dict[str, Any] = {parts[-1]: value}
+    for part in reversed(parts[:-1]):
+        nested = {part: nested}
+    return nested
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read config file ({exc.strerror})") from exc
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: invalid YAML: {exc}") from exc
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: top level must be a mapping, got {type(data).__name__}")
+    return data
+
+
+def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -> Config:
+    """Returns the resolved Config: defaults, then the YAML file at `path`, then `--set` overrides."""
+    data: dict[str, Any] = {}
+    source = "defaults"
+    if path is not None:
+        data = _read_yaml(Path(path))
+        source = str(path)
+    try:
+        cfg = build(Config, data)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+    for item in overrides:
+        merged = _deep_merge(to_dict(cfg), parse_set(item))
+        try:
+            cfg = build(Config, merged)
+        except ConfigError as exc:
+            raise ConfigError(f"--set {item}: {exc}") from None
+    validate(cfg, source)
+    return cfg
+
+
+def validate(cfg: Config, source: str = "config") -> None:
+    """Raises ConfigError when values are individually typed right but inconsistent together."""
+    checks = [
+        (cfg.env.sim_hz % cfg.env.control_hz == 0, "env.sim_hz must be a multiple of env.control_hz"),
+        (cfg.env.num_envs >= 1, "env.num_envs must be >= 1"),
+        (cfg.env.amp_history >= 2, "env.amp_history must be >= 2"),
+        (0.0 <= cfg.env.rsi_prob <= 1.0, "env.rsi_prob must be in [0, 1]"),
+        (
+            0 < cfg.env.min_object_distance <= cfg.env.max_object_distance,
+            "env.min_object_distance must be > 0 and <= env.max_object_distance",
+        ),
+        (cfg.ppo.horizon >= 1, "ppo.horizon must be >= 1"),
+        (cfg.ppo.minibatch_size >= 1, "ppo.minibatch_size must be >= 1"),
+        (0 < cfg.ppo.gamma <= 1, "ppo.gamma must be in (0, 1]"),
+        (cfg.learner.device in ("cpu", "cuda"), "learner.device must be 'cpu' or 'cuda'"),
+        (0 <= cfg.service.grpc_port < 65536, "service.grpc_port must be a port number"),
+        (0 <= cfg.service.status_port < 65536, "service.status_port must be a port number"),
+    ]
+    for ok, message in checks:
+        if not ok:
+            raise ConfigError(f"{source}: {message}")
+
+
+def dump_config(cfg: Config) -> str:
+    """Returns the resolved config as YAML text that `load_config` reads back identically."""
+    return yaml.safe_dump(to_dict(cfg), sort_keys=False, default_flow_style=False)
+
+
+def save_config(cfg: Config, path: str | Path) -> Path:
+    """Writes the resolved config YAML to `path` (atomically) and returns the path."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = target.with_suffix(target.suffix + ".tmp")
+    tmp.write_text(dump_config(cfg))
+    tmp.replace(target)
+    return target

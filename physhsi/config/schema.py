@@ -1,0 +1,165 @@
+"""The configuration schema: typed, frozen dataclasses with documented defaults.
+
+`configs/*.yaml` files only override these defaults (see `physhsi.config.loader`). Defaults follow the
+paper and the public AMP code (ASE hyperparameters, `shared/docs/reference/method.md` section 4).
+Units: seconds, metres, kilograms, radians unless a field name says otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Simulation, episode and reset settings shared by every task."""
+
+    sim_hz: int = 120  # physics rate; 120 Hz as ASE (1/60 s x 2 substeps)
+    control_hz: int = 30  # policy rate
+    num_envs: int = 16  # environments stepped by one vector env (one actor)
+    termination_height: float = 0.20  # any body but feet and hands below this ends the episode
+    box_termination_height: float = 0.30  # carry: box centre below this ends the episode
+    rsi_prob: float = 0.5  # probability of reference-state init (else default standing reset)
+    min_object_distance: float = 1.0
+    max_object_distance: float = 10.0
+    amp_history: int = 2  # discriminator sees this many consecutive states (2 = (s_t, s_t+1))
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Which interaction task is trained and how its goal reward is shaped."""
+
+    name: str = "sit"  # sit | lie | carry | carry_weights
+    episode_seconds: float = 0.0  # 0 = the task's default (10 s sit/lie, 15 s carry)
+    target_speed: float = 1.5  # m/s, walking speed the far-reward asks for
+    success_threshold: float = 0.20  # m, sit/carry success radius (lie uses 0.30)
+    box_mass_range: tuple[float, float] = (2.0, 20.0)  # kg, carry_weights only
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    """Which motion dataset feeds reference-state init and the discriminator."""
+
+    dataset: str = "builtin"  # 'builtin' (synthesized default clips) or a dataset YAML / clip folder
+    cache_dir: str = ""  # where built-in clips are synthesized; '' = ~/.cache/physhsi/motions
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """Procedural object families and their randomization."""
+
+    seed: int = 0
+    train_instances: int = 350
+    test_sit_instances: int = 16
+    test_lie_instances: int = 5
+    object_scale: tuple[float, float] = (0.8, 1.2)
+    box_scale: tuple[float, float] = (0.5, 1.5)
+    box_size: tuple[float, float, float] = (0.50, 0.35, 0.30)  # m, default carry box
+    objects_dir: str = ""  # user-imported objects; '' = procedural families only
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """Policy and value networks and the PPO update."""
+
+    policy_hidden: tuple[int, ...] = (1024, 512)
+    value_hidden: tuple[int, ...] = (1024, 512)
+    action_log_std: float = -2.9  # fixed, not learned (std ~= 0.055)
+    learning_rate: float = 2e-5
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_ratio: float = 0.2
+    horizon: int = 32  # steps per fragment (T)
+    minibatch_size: int = 16384
+    epochs: int = 6
+    critic_coef: float = 5.0
+    bounds_loss_coef: float = 10.0
+    grad_norm: float = 1.0
+    batch_samples: int = 131072  # samples per update (4096 envs x 32 steps in the paper)
+    max_policy_lag: int = 4  # fragments from older policy versions are dropped
+    normalize_advantage: bool = True
+
+
+@dataclass(frozen=True)
+class AMPConfig:
+    """The scene-conditioned discriminator and the style reward."""
+
+    disc_hidden: tuple[int, ...] = (1024, 512)
+    task_reward_weight: float = 0.5
+    style_reward_weight: float = 0.5
+    disc_reward_scale: float = 2.0
+    disc_coef: float = 5.0
+    disc_logit_reg: float = 0.01
+    disc_grad_penalty: float = 5.0
+    disc_weight_decay: float = 1e-4
+    demo_batch_size: int = 512  # demo pairs fetched per epoch
+    disc_minibatch_size: int = 4096
+    replay_size: int = 200_000
+    replay_keep_prob: float = 0.01
+
+
+@dataclass(frozen=True)
+class ActorsConfig:
+    """Ray rollout actors."""
+
+    num_actors: int = 2
+    envs_per_actor: int = 16
+    max_unacked_fragments: int = 2  # backpressure credit K
+    send_queue_size: int = 4
+    torch_threads: int = 1
+    max_restarts: int = 3
+    heartbeat_seconds: float = 2.0
+    stale_after_seconds: float = 10.0
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """The central learner process."""
+
+    device: str = "cpu"  # cpu | cuda
+    run_dir: str = "runs/latest"
+    checkpoint_every_updates: int = 25
+    keep_checkpoints: int = 3
+    seed: int = 0
+    torch_threads: int = 0  # 0 = torch default
+
+
+@dataclass(frozen=True)
+class ServiceConfig:
+    """Network endpoints and limits. Loopback by default; any other bind needs a token."""
+
+    bind: str = "127.0.0.1"
+    grpc_port: int = 50051
+    status_port: int = 8080
+    token: str = ""  # shared secret; may also come from $PHYSHSI_TOKEN
+    redis_url: str = ""  # '' = embedded (weights over gRPC); 'redis://host:port/0' = cluster mode
+    max_message_bytes: int = 16 * 1024 * 1024
+    max_fragments_per_second_per_actor: float = 50.0
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole resolved configuration of one run."""
+
+    name: str = "default"
+    env: EnvConfig = field(default_factory=EnvConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
+    motion: MotionConfig = field(default_factory=MotionConfig)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    amp: AMPConfig = field(default_factory=AMPConfig)
+    actors: ActorsConfig = field(default_factory=ActorsConfig)
+    learner: LearnerConfig = field(default_factory=LearnerConfig)
+    service: ServiceConfig = field(default_factory=ServiceConfig)
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control step (sim_hz / control_hz)."""
+        return self.env.sim_hz // self.env.control_hz
+
+    @property
+    def action_std(self) -> float:
+        """Fixed Gaussian action std in normalized action units."""
+        return math.exp(self.ppo.action_log_std)

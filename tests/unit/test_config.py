@@ -1,0 +1,119 @@
+"""Config schema, overrides and error messages."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from physhsi.config import Config, dump_config, load_config, parse_set
+from physhsi.config.loader import build, save_config
+from physhsi.errors import ConfigError
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "cfg.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_defaults_follow_the_paper() -> None:
+    cfg = load_config()
+    assert cfg.ppo.policy_hidden == (1024, 512)
+    assert cfg.amp.task_reward_weight == 0.5 and cfg.amp.style_reward_weight == 0.5
+    assert cfg.substeps == 4
+    assert cfg.action_std == pytest.approx(0.055, abs=1e-3)
+
+
+def test_file_overrides_merge_with_defaults(tmp_path: Path) -> None:
+    path = _write(tmp_path, "ppo:\n  learning_rate: 1.0e-4\n  policy_hidden: [64, 32]\nenv:\n  num_envs: 3\n")
+    cfg = load_config(path)
+    assert cfg.ppo.learning_rate == 1e-4
+    assert cfg.ppo.policy_hidden == (64, 32)
+    assert cfg.env.num_envs == 3
+    assert cfg.ppo.gamma == Config().ppo.gamma  # untouched sibling keeps its default
+    assert cfg.amp == Config().amp
+
+
+def test_unknown_key_names_path_and_file(tmp_path: Path) -> None:
+    path = _write(tmp_path, "ppo:\n  learnin_rate: 1.0\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    msg = str(err.value)
+    assert str(path) in msg and "ppo.learnin_rate" in msg and "learning_rate" in msg
+
+
+def test_unknown_section(tmp_path: Path) -> None:
+    path = _write(tmp_path, "pop:\n  gamma: 0.9\n")
+    with pytest.raises(ConfigError, match=r"unknown config key 'pop'"):
+        load_config(path)
+
+
+@pytest.mark.parametrize(
+    ("text", "fragment"),
+    [
+        ("ppo:\n  gamma: fast\n", "ppo.gamma: expected float, got str"),
+        ("ppo:\n  epochs: 2.5\n", "ppo.epochs: expected int, got float"),
+        ("ppo:\n  normalize_advantage: 1\n", "ppo.normalize_advantage: expected bool"),
+        ("ppo:\n  policy_hidden: 64\n", "ppo.policy_hidden: expected a list"),
+        ("scene:\n  object_scale: [0.8]\n", "scene.object_scale: expected a list of 2 values"),
+        ("ppo: 3\n", "ppo: expected a mapping"),
+        ("- 1\n- 2\n", "top level must be a mapping"),
+    ],
+)
+def test_type_errors_name_the_key(tmp_path: Path, text: str, fragment: str) -> None:
+    path = _write(tmp_path, text)
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    assert fragment in str(err.value) and str(path) in str(err.value)
+
+
+def test_int_is_accepted_for_float() -> None:
+    assert load_config(overrides=["ppo.learning_rate=1"]).ppo.learning_rate == 1.0
+
+
+def test_set_parsing() -> None:
+    assert parse_set("a.b.c=3") == {"a": {"b": {"c": 3}}}
+    assert parse_set("ppo.policy_hidden=[8, 8]") == {"ppo": {"policy_hidden": [8, 8]}}
+    assert parse_set("task.name=lie") == {"task": {"name": "lie"}}
+    assert parse_set("service.token=") == {"service": {"token": ""}}
+    with pytest.raises(ConfigError, match=r"expected KEY\.PATH=VALUE"):
+        parse_set("ppo.gamma")
+    with pytest.raises(ConfigError, match="empty key"):
+        parse_set("ppo..gamma=1")
+
+
+def test_set_overrides_apply_after_file(tmp_path: Path) -> None:
+    path = _write(tmp_path, "ppo:\n  gamma: 0.9\n  epochs: 3\n")
+    cfg = load_config(path, ["ppo.gamma=0.95", "task.name=carry"])
+    assert cfg.ppo.gamma == 0.95 and cfg.ppo.epochs == 3 and cfg.task.name == "carry"
+    with pytest.raises(ConfigError, match=r"--set ppo.gama=1: unknown config key 'ppo.gama'"):
+        load_config(path, ["ppo.gama=1"])
+
+
+def test_inconsistent_values_rejected() -> None:
+    with pytest.raises(ConfigError, match=r"multiple of env\.control_hz"):
+        load_config(overrides=["env.sim_hz=100"])
+    with pytest.raises(ConfigError, match=r"learner\.device"):
+        load_config(overrides=["learner.device=tpu"])
+
+
+def test_yaml_round_trip(tmp_path: Path) -> None:
+    cfg = load_config(overrides=["ppo.policy_hidden=[7, 5, 3]", "scene.box_size=[1, 2, 3]", "name=rt"])
+    path = save_config(cfg, tmp_path / "run" / "config.yaml")
+    again = load_config(path)
+    assert again == cfg
+    assert dump_config(again) == dump_config(cfg)
+
+
+def test_all_shipped_configs_load(repo_root: Path) -> None:
+    files = sorted((repo_root / "configs").glob("*.yaml"))
+    assert files, "no configs shipped"
+    for path in files:
+        cfg = load_config(path)
+        assert isinstance(cfg, Config), path
+
+
+def test_build_rejects_non_mapping_section() -> None:
+    with pytest.raises(ConfigError, match="env: expected a mapping"):
+        build(Config, {"env": [1, 2]})
