@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import shutil
 import time
 from collections.abc import Callable
@@ -47,12 +48,26 @@ def _check_torch() -> str:
 def _check_render() -> str:
     import mujoco
 
-    xml = "<mujoco><worldbody><light pos='0 0 3'/><geom type='plane' size='2 2 .1'/></worldbody></mujoco>"
+    xml = (
+        "<mujoco><visual><headlight ambient='.5 .5 .5'/></visual><worldbody>"
+        "<light pos='0 0 3' dir='0 0 -1'/><geom type='plane' size='2 2 .1' rgba='.8 .8 .8 1'/>"
+        "<geom type='sphere' size='.3' pos='0 0 .3' rgba='1 0 0 1'/></worldbody></mujoco>"
+    )
     model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    cam = mujoco.MjvCamera()
+    cam.lookat[:] = (0.0, 0.0, 0.3)
+    cam.distance, cam.elevation = 2.0, -30.0
     with mujoco.Renderer(model, 64, 64) as renderer:
-        renderer.update_scene(mujoco.MjData(model))
+        renderer.update_scene(data, cam)
         img = renderer.render()
-    return f"offscreen render {img.shape[1]}x{img.shape[0]} ok, mean pixel {img.mean():.1f}"
+    red = float((img[..., 0].astype(int) - img[..., 1]).clip(0).mean())
+    if img.mean() < 5 or red < 5:
+        raise RuntimeError(f"offscreen image is blank (mean {img.mean():.1f}); set MUJOCO_GL=osmesa or egl")
+    return (
+        f"offscreen render {img.shape[1]}x{img.shape[0]} ok (MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r})"
+    )
 
 
 def _check_modules() -> str:

@@ -95,6 +95,7 @@ class AMPConfig:
     disc_grad_penalty: float = 5.0
     disc_weight_decay: float = 1e-4
     demo_batch_size: int = 512  # demo pairs fetched per epoch
+    demo_buffer_size: int = 200_000  # FIFO pool of demo samples the discriminator draws from
     disc_minibatch_size: int = 4096
     replay_size: int = 200_000
     replay_keep_prob: float = 0.01
