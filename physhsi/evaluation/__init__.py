@@ -1,0 +1,1 @@
+"""Evaluation with the paper's protocol: success definitions, metrics with confidence intervals."""
