@@ -1,0 +1,1 @@
+"""Run directories: resolved config, metrics log and checkpoints of one training run."""
