@@ -1,0 +1,72 @@
+"""Convex decomposition pieces and import helpers (units, centring)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from physhsi.errors import DataError
+from physhsi.scene.decompose import convex_parts, greedy_boxes
+from physhsi.scene.importer import centre_on_floor, unit_scale
+from physhsi.scene.parts import Part, rotate_part_z
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_greedy_boxes_tile_the_occupancy_exactly(seed: int) -> None:
+    occ = np.random.default_rng(seed).random((9, 7, 6)) < 0.6
+    cover = np.zeros(occ.shape, dtype=int)
+    boxes = greedy_boxes(occ)
+    for i0, j0, k0, i1, j1, k1 in boxes:
+        cover[i0 : i1 + 1, j0 : j1 + 1, k0 : k1 + 1] += 1
+    np.testing.assert_array_equal(cover, occ.astype(int))  # covered once, nothing outside
+    assert len(boxes) < occ.sum()  # merging happened
+
+
+def test_convex_component_stays_one_hull_and_concave_one_becomes_boxes() -> None:
+    cube = trimesh.creation.box(extents=[0.4, 0.4, 0.4])
+    parts = convex_parts(cube)
+    assert len(parts) == 1 and parts[0].kind == "mesh"
+    # A closed L-shaped prism (one component) fills 0.2 / 0.28 of its hull: it must become voxel boxes.
+    ell = _l_prism()
+    assert ell.is_watertight
+    pieces = convex_parts(ell, pitch=0.05)
+    assert len(pieces) > 1 and all(p.kind == "box" for p in pieces)
+    notch = np.array([0.45, 0.45, 0.1])  # inside the hull, outside the L
+    for p in pieces:
+        lo, hi = p.mesh().bounds
+        assert not np.all((lo <= notch) & (notch <= hi))
+
+
+def _l_prism() -> trimesh.Trimesh:
+    """A closed L-shaped prism 0.2 m high (outline 0.6 x 0.6 with a 0.4 x 0.4 notch)."""
+    outline = np.array([[0, 0], [0.6, 0], [0.6, 0.2], [0.2, 0.2], [0.2, 0.6], [0, 0.6]], dtype=float)
+    verts = np.vstack([np.c_[outline, np.zeros(6)], np.c_[outline, np.full(6, 0.2)]])
+    cap = [(3, 4, 5), (3, 5, 0), (3, 0, 1), (3, 1, 2)]  # fan from the reflex corner
+    faces = [tuple(reversed(f)) for f in cap] + [(a + 6, b + 6, c + 6) for a, b, c in cap]
+    for i in range(6):
+        j = (i + 1) % 6
+        faces += [(i, j, j + 6), (i, j + 6, i + 6)]
+    mesh = trimesh.Trimesh(verts, np.array(faces))
+    mesh.fix_normals()
+    return mesh
+
+
+def test_unit_scale_auto_and_explicit() -> None:
+    chair_cm = trimesh.creation.box(extents=[45.0, 50.0, 90.0])
+    assert unit_scale(chair_cm, "auto") == 0.01
+    assert unit_scale(trimesh.creation.box(extents=[450.0, 500.0, 900.0]), "auto") == 0.001
+    assert unit_scale(trimesh.creation.box(extents=[0.45, 0.5, 0.9]), "auto") == 1.0
+    assert unit_scale(chair_cm, "mm") == 0.001
+    with pytest.raises(DataError, match="--units"):
+        unit_scale(chair_cm, "furlong")
+
+
+def test_centre_on_floor_and_quarter_turn_of_parts() -> None:
+    m = trimesh.creation.box(extents=[1.0, 0.5, 0.3])
+    m.apply_translation([3.0, -2.0, 1.0])
+    c = centre_on_floor(m)
+    np.testing.assert_allclose(c.bounds, [[-0.5, -0.25, 0.0], [0.5, 0.25, 0.3]], atol=1e-9)
+    part = Part("box", (0.5, 0.1, 0.2), (1.0, 0.0, 0.2))
+    turned = rotate_part_z(part, np.pi / 2).mesh()
+    np.testing.assert_allclose(turned.bounds, [[-0.1, 0.5, 0.0], [0.1, 1.5, 0.4]], atol=1e-9)
