@@ -19,6 +19,7 @@ from physhsi.errors import PhyshsiError
 COMMANDS: dict[str, str] = {
     "config": "physhsi.cli.config_cmd",
     "doctor": "physhsi.cli.doctor",
+    "render": "physhsi.cli.render_cmd",
     "objects": "physhsi.cli.objects_cmd",
     "plot": "physhsi.cli.plot_cmd",
 }

@@ -19,11 +19,12 @@ class EnvConfig:
     control_hz: int = 30  # policy rate
     num_envs: int = 16  # environments stepped by one vector env (one actor)
     termination_height: float = 0.20  # any body but feet and hands below this ends the episode
-    box_termination_height: float = 0.30  # carry: box centre below this ends the episode
+    box_termination_height: float = 0.30  # carry: box below this (after lifting, away from target) ends it
     rsi_prob: float = 0.5  # probability of reference-state init (else default standing reset)
     min_object_distance: float = 1.0
     max_object_distance: float = 10.0
     amp_history: int = 2  # discriminator sees this many consecutive states (2 = (s_t, s_t+1))
+    scene_pool_size: int = 4  # object instances compiled per vector env; each reset draws one and rescales it
     seed: int = 0
 
 
@@ -138,6 +139,11 @@ class ServiceConfig:
     redis_url: str = ""  # '' = embedded (weights over gRPC); 'redis://host:port/0' = cluster mode
     max_message_bytes: int = 16 * 1024 * 1024
     max_fragments_per_second_per_actor: float = 50.0
+    redis_prefix: str = "physhsi"  # namespace of every Redis key of this run
+    grpc_workers: int = 64  # server threads; each open stream (fragments or weights) holds one
+    ingest_queue_fragments: int = 8  # accepted-but-untrained fragments before acks are withheld
+    obs_dim: int = 0  # 0 = from physhsi.envs; set when serving without the env package
+    amp_dim: int = 0  # 0 = from physhsi.envs
 
 
 @dataclass(frozen=True)

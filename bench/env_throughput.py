@@ -1,0 +1,109 @@
+"""Benchmark: vector-env control steps/s per core vs a raw mj_step loop of the same compiled scene.
+
+Usage: .venv/bin/python bench/env_throughput.py [--quick] [--task sit]
+For M = 1, 16, 64 envs it times `VecEnv.step` (standing-pose actions, so episodes run to their time limit)
+and, in the same run, bare `mj_step` loops: on one private copy of the same scene template ("1-data") and
+round-robin over the env's own M models/datas ("M-data", same cache footprint). Ratios are
+our_step_time / (substeps * raw_step_time); everything runs on one core. It also times resets:
+a warm reset (in-place rescale + placement + mj_forward) against compiling the scene from XML.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import mujoco
+import numpy as np
+
+from physhsi.config import Config
+from physhsi.envs import make_vec_env
+from physhsi.envs.scene_model import build_template
+from physhsi.humanoid import constants as C
+
+
+def raw_step_seconds(env: object, steps: int) -> float:
+    """Returns seconds per mj_step of a bare loop on a private copy of env's first scene (standing PD)."""
+    core = env.cores[0]  # type: ignore[attr-defined]
+    model = core.templates[0].private_model()
+    data = mujoco.MjData(model)
+    data.qpos[:] = core.data.qpos
+    data.ctrl[:] = 0.0
+    mujoco.mj_forward(model, data)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        mujoco.mj_step(model, data)
+    return (time.perf_counter() - t0) / steps
+
+
+def raw_env_datas_seconds(env: object, rounds: int) -> float:
+    """Returns seconds per mj_step when stepping the env's own M (model, data) pairs round-robin.
+
+    Same memory footprint as the vector env (M private models), so the gap to `env_step_seconds` is
+    the Python / numpy overhead alone.
+    """
+    cores = env.cores  # type: ignore[attr-defined]
+    substeps = cores[0].substeps
+    t0 = time.perf_counter()
+    for _ in range(rounds):
+        for core in cores:
+            mujoco.mj_step(core.model, core.data, nstep=substeps)
+    return (time.perf_counter() - t0) / (rounds * len(cores) * substeps)
+
+
+def env_step_seconds(env: object, steps: int) -> float:
+    """Returns seconds per env control step (per env) of VecEnv.step with standing actions."""
+    m = env.num_envs  # type: ignore[attr-defined]
+    actions = np.tile(C.standing_action(), (m, 1))
+    env.reset()  # type: ignore[attr-defined]
+    for _ in range(5):
+        env.step(actions)  # type: ignore[attr-defined]
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        env.step(actions)  # type: ignore[attr-defined]
+    return (time.perf_counter() - t0) / (steps * m)
+
+
+def reset_seconds(env: object, n: int) -> tuple[float, float]:
+    """Returns (seconds per warm env reset, seconds per scene compile from XML)."""
+    core = env.cores[0]  # type: ignore[attr-defined]
+    core.reset()
+    t0 = time.perf_counter()
+    for _ in range(n):
+        core.reset()
+    warm = (time.perf_counter() - t0) / n
+    obj = core.templates[0].obj
+    t0 = time.perf_counter()
+    for _ in range(max(2, n // 10)):
+        build_template(obj, free_object=core.task.free_object)
+    return warm, (time.perf_counter() - t0) / max(2, n // 10)
+
+
+def main() -> None:
+    """Prints one table row per M and the reset costs."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer steps (< 30 s)")
+    parser.add_argument("--task", default="sit")
+    args = parser.parse_args()
+    cfg = Config()
+    budget = 3000 if args.quick else 12000  # env control steps per M
+    print(f"task {args.task}, substeps {cfg.substeps}, physics dt {1 / cfg.env.sim_hz:.5f} s")
+    print(f"{'M':>4} {'env steps/s':>12} {'raw 1-data/s':>13} {'ratio':>6} {'raw M-data/s':>13} {'ratio':>6}")
+    for m in (1, 16, 64):
+        env = make_vec_env(args.task, cfg, num_envs=m, seed=0)
+        ours = env_step_seconds(env, max(20, budget // m))
+        raw = raw_step_seconds(env, 2000 if args.quick else 8000)
+        raw_m = raw_env_datas_seconds(env, max(5, budget // m))
+        r1, rm = ours / (cfg.substeps * raw), ours / (cfg.substeps * raw_m)
+        print(f"{m:>4} {1 / ours:>12.0f} {1 / raw:>13.0f} {r1:>6.2f} {1 / raw_m:>13.0f} {rm:>6.2f}")
+    warm, compile_s = reset_seconds(env, 50 if args.quick else 200)
+    print(
+        f"reset: warm {warm * 1e3:.2f} ms, scene compile {compile_s * 1e3:.2f} ms, ratio {warm / compile_s:.3f}"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,101 @@
+"""`RawBatch`: the simulator quantities of M environments in preallocated [M, ...] arrays.
+
+Each `EnvCore` writes its row after every step (`write_step`) and, when an episode starts or the object
+moves, its episode constants (`write_episode`). Features, rewards and terminations are then computed for
+all M rows at once from these arrays (see `physhsi.envs.tasks`).
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from physhsi import geometry as geo
+from physhsi.envs import features as F
+from physhsi.humanoid import constants as C
+
+
+@dataclass
+class RawBatch:
+    """World-frame state of M envs (m, rad, s). Velocities of free joints are MuJoCo's (angular local)."""
+
+    qpos: np.ndarray  # [M, 35] humanoid root pos, root quat, 28 DoF angles
+    qvel: np.ndarray  # [M, 34] root lin vel (world), root ang vel (root frame), 28 DoF velocities
+    body_pos: np.ndarray  # [M, 15, 3] body origins in BODY_NAMES order
+    obj_pos: np.ndarray  # [M, 3] object frame origin
+    obj_quat: np.ndarray  # [M, 4]
+    obj_qvel: np.ndarray  # [M, 6] free object lin vel (world), ang vel (object frame); 0 when static
+    targets: np.ndarray  # [M, 2, 3] task targets (sit: [sit, -]; lie: [hip, head]; carry: [box target, -])
+    bbox_lo: np.ndarray  # [M, 3] object-frame bounding box at the episode's scale
+    bbox_hi: np.ndarray  # [M, 3]
+    elapsed: np.ndarray  # [M] int, control steps since the episode started
+
+    @staticmethod
+    def zeros(m: int) -> RawBatch:
+        """Returns a batch of `m` all-zero rows (identity quaternions)."""
+        b = RawBatch(
+            qpos=np.zeros((m, C.HUMANOID_NQ)),
+            qvel=np.zeros((m, C.HUMANOID_NV)),
+            body_pos=np.zeros((m, C.NUM_BODIES, 3)),
+            obj_pos=np.zeros((m, 3)),
+            obj_quat=geo.quat_identity((m,)),
+            obj_qvel=np.zeros((m, 6)),
+            targets=np.zeros((m, 2, 3)),
+            bbox_lo=np.zeros((m, 3)),
+            bbox_hi=np.zeros((m, 3)),
+            elapsed=np.zeros(m, dtype=np.int64),
+        )
+        b.qpos[:, 3] = 1.0
+        return b
+
+    def copy(self) -> RawBatch:
+        """Returns a deep copy (no shared memory)."""
+        return copy.deepcopy(self)
+
+    def copy_into(self, other: RawBatch) -> None:
+        """Copies every array of this batch into `other` (same M) without allocating."""
+        for f in fields(self):
+            np.copyto(getattr(other, f.name), getattr(self, f.name))
+
+    # Derived quantities, batched.
+    @property
+    def root_pos(self) -> np.ndarray:
+        """Returns root positions [M, 3]."""
+        return self.qpos[:, 0:3]
+
+    @property
+    def root_quat(self) -> np.ndarray:
+        """Returns root orientations [M, 4] wxyz."""
+        return self.qpos[:, 3:7]
+
+    def root_angvel_world(self) -> np.ndarray:
+        """Returns root angular velocities [M, 3] in the world frame (rad/s)."""
+        return geo.quat_rotate(self.root_quat, self.qvel[:, 3:6])
+
+    def obj_velocities_world(self) -> tuple[np.ndarray, np.ndarray]:
+        """Returns the object's (linear [M,3] m/s, angular [M,3] rad/s) world velocities."""
+        return self.obj_qvel[:, 0:3], geo.quat_rotate(self.obj_quat, self.obj_qvel[:, 3:6])
+
+    def corners(self) -> np.ndarray:
+        """Returns the world corners [M, 8, 3] of the object's bounding box."""
+        return F.box_corners(self.obj_pos, self.obj_quat, self.bbox_lo, self.bbox_hi)
+
+    def box_center(self) -> np.ndarray:
+        """Returns the world centre [M, 3] of the object's bounding box."""
+        return self.obj_pos + geo.quat_rotate(self.obj_quat, 0.5 * (self.bbox_lo + self.bbox_hi))
+
+    def state(self) -> np.ndarray:
+        """Returns the 114-D state features float32 [M, 114] (physhsi.envs.features)."""
+        return F.state_features(
+            self.root_pos,
+            self.root_quat,
+            self.qvel[:, 0:3],
+            self.root_angvel_world(),
+            self.qpos[:, C.DOF_QPOS],
+            self.qvel[:, C.DOF_QVEL],
+            self.body_pos[:, list(C.KEY_BODY_IDS)],
+            self.obj_pos,
+            self.obj_quat,
+        )

@@ -1,0 +1,282 @@
+"""`EnvCore`: one simulated scene (humanoid + object) with resets, PD stepping and perturbations.
+
+Every core owns private MjModel/MjData copies ("slots") of the shared compiled templates, created lazily
+the first time a reset draws that template; later resets only rescale and move the object in place, so
+no reset recompiles a model. Default reset (paper section 6): standing pose at the origin with a random
+yaw, the object 1-10 m away in a random direction with a uniform random yaw and a random scale
+(0.8-1.2, carry box 0.5-1.5). A `reset_state_sampler` (the motion library's reference states) replaces the
+character state with probability `cfg.env.rsi_prob`. Every reset ends with `mj_forward`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from physhsi import geometry as geo
+from physhsi.config import Config
+from physhsi.envs import perturb as P
+from physhsi.envs.batch import RawBatch
+from physhsi.envs.scaling import ObjectScaler
+from physhsi.envs.scene_model import SceneTemplate, object_bbox
+from physhsi.envs.tasks import TaskSpec, episode_steps
+from physhsi.errors import DataError
+from physhsi.humanoid import constants as C
+
+CLEARANCE = 0.6  # m, minimum horizontal gap between the root and the object's bounding circle at reset
+
+
+@dataclass(frozen=True)
+class ReferenceState:
+    """A character (+ optional object) state to start an episode from (world frame, m, rad, s).
+
+    root_angvel is world frame. obj_pos/obj_quat place the object frame origin (None = random placement);
+    amp_history [H-1, 114] are the state features of the preceding frames, oldest first (None = repeat
+    the first state).
+    """
+
+    root_pos: np.ndarray
+    root_quat: np.ndarray
+    root_linvel: np.ndarray
+    root_angvel: np.ndarray
+    dof_pos: np.ndarray
+    dof_vel: np.ndarray
+    obj_pos: np.ndarray | None = None
+    obj_quat: np.ndarray | None = None
+    amp_history: np.ndarray | None = None
+
+
+ResetStateSampler = Callable[[np.random.Generator], ReferenceState]
+
+
+@dataclass
+class _Slot:
+    template: SceneTemplate
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    scaler: ObjectScaler
+
+
+def _targets(task: TaskSpec, template: SceneTemplate, scale: float) -> np.ndarray:
+    """Returns the object-frame task targets [2, 3] at `scale` (carry targets are set at placement)."""
+    out = np.zeros((2, 3))
+    t = template.obj.targets.scaled(scale)
+    if task.objects == "sit":
+        if t.sit is None:
+            raise DataError(f"object {template.obj.name!r}: field 'targets.sit' is missing for the sit task")
+        out[0] = t.sit
+    elif task.objects == "lie":
+        if t.lie_hip is None or t.lie_head is None:
+            raise DataError(
+                f"object {template.obj.name!r}: fields 'targets.lie_hip/lie_head' missing for lie"
+            )
+        out[0], out[1] = t.lie_hip, t.lie_head
+    return out
+
+
+class EnvCore:
+    """One environment instance. Not thread-safe; the vector env owns one per env index."""
+
+    def __init__(
+        self,
+        task: TaskSpec,
+        templates: Sequence[SceneTemplate],
+        cfg: Config,
+        seed: int,
+        perturb: P.PerturbConfig | None = None,
+        reset_state_sampler: ResetStateSampler | None = None,
+    ) -> None:
+        self.task, self.templates, self.cfg = task, list(templates), cfg
+        self.perturb = perturb or P.PerturbConfig()
+        self.sampler = reset_state_sampler
+        self.rng = np.random.default_rng(seed)
+        self.substeps = cfg.substeps
+        self.max_steps = episode_steps(task, cfg)
+        self._slots: dict[int, _Slot] = {}
+        self.slot: _Slot | None = None
+        self.elapsed = 0
+        self.obj_targets_local = np.zeros((2, 3))
+        self.targets_world = np.zeros((2, 3))
+        self.bbox = (np.zeros(3), np.zeros(3))
+        self.amp_history: np.ndarray | None = None
+        self.schedule = P.draw_schedule(self.perturb, self.max_steps, self.rng)
+        self.object_moved = False
+
+    # -- slots ------------------------------------------------------------------------------------------
+    def _get_slot(self, k: int) -> _Slot:
+        if k not in self._slots:
+            tpl = self.templates[k]
+            model = tpl.private_model()
+            self._slots[k] = _Slot(
+                tpl, model, mujoco.MjData(model), ObjectScaler(model, tpl.layout.object_body)
+            )
+        return self._slots[k]
+
+    @property
+    def scene(self) -> _Slot:
+        """Returns the active slot (template, private model, data, scaler); reset() first."""
+        assert self.slot is not None, "reset() first"
+        return self.slot
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        """Returns the active private model."""
+        assert self.slot is not None, "reset() first"
+        return self.slot.model
+
+    @property
+    def data(self) -> mujoco.MjData:
+        """Returns the active MjData."""
+        assert self.slot is not None, "reset() first"
+        return self.slot.data
+
+    # -- reset ------------------------------------------------------------------------------------------
+    def reset(self, use_rsi: bool | None = None) -> None:
+        """Starts a new episode (template, scale, placement, character state) and runs mj_forward."""
+        rng = self.rng
+        self.slot = slot = self._get_slot(int(rng.integers(len(self.templates))))
+        lo_s, hi_s = self.cfg.scene.box_scale if self.task.free_object else self.cfg.scene.object_scale
+        scale = 1.0 if self.task.vary_mass else float(rng.uniform(lo_s, hi_s))
+        mass = float(rng.uniform(*self.cfg.task.box_mass_range)) if self.task.vary_mass else None
+        slot.scaler.apply(scale, mass)
+        mujoco.mj_resetData(slot.model, slot.data)
+        if self.task.free_object:
+            mujoco.mj_setConst(slot.model, slot.data)  # mass changed: refresh derived constants
+        self.bbox = object_bbox(slot.template.obj, scale)
+        self.obj_targets_local = _targets(self.task, slot.template, scale)
+        if use_rsi is None:
+            use_rsi = self.sampler is not None and rng.random() < self.cfg.env.rsi_prob
+        ref = self.sampler(rng) if (use_rsi and self.sampler is not None) else None
+        self._set_character(ref)
+        if ref is not None and ref.obj_pos is not None:
+            quat = ref.obj_quat if ref.obj_quat is not None else geo.quat_identity()
+            self._place_object(np.asarray(ref.obj_pos, float), np.asarray(quat, float))
+        else:
+            self._place_object_randomly(center=np.asarray(slot.data.qpos[0:3]))
+        self.amp_history = None if ref is None else ref.amp_history
+        if self.task.free_object:
+            self._place_box_target()
+        self._update_targets()
+        if slot.template.num_projectiles:
+            P.park_projectiles(slot.model, slot.data, slot.template.layout)
+        self.schedule = P.draw_schedule(self.perturb, self.max_steps, rng)
+        self.elapsed = 0
+        mujoco.mj_forward(slot.model, slot.data)
+
+    def _set_character(self, ref: ReferenceState | None) -> None:
+        d = self.data
+        if ref is None:
+            yaw = self.rng.uniform(-np.pi, np.pi)
+            d.qpos[0:3] = [0.0, 0.0, C.ROOT_HEIGHT]
+            d.qpos[3:7] = geo.yaw_quat(np.array(yaw))
+            d.qpos[C.DOF_QPOS] = 0.0
+            d.qvel[: C.HUMANOID_NV] = 0.0
+            return
+        q = geo.quat_normalize(np.asarray(ref.root_quat, float))
+        d.qpos[0:3], d.qpos[3:7] = ref.root_pos, q
+        d.qpos[C.DOF_QPOS] = ref.dof_pos
+        d.qvel[0:3] = ref.root_linvel
+        d.qvel[3:6] = geo.quat_rotate_inv(q, np.asarray(ref.root_angvel, float))  # free joint: local frame
+        d.qvel[C.DOF_QVEL] = ref.dof_vel
+
+    def _place_object(self, pos: np.ndarray, quat: np.ndarray) -> None:
+        lay, m, d = self.slot.template.layout, self.model, self.data  # type: ignore[union-attr]
+        if lay.object_qpos >= 0:
+            d.qpos[lay.object_qpos : lay.object_qpos + 3] = pos
+            d.qpos[lay.object_qpos + 3 : lay.object_qpos + 7] = geo.quat_normalize(quat)
+            d.qvel[lay.object_dof : lay.object_dof + 6] = 0.0
+        else:
+            m.body_pos[lay.object_body] = pos
+            m.body_quat[lay.object_body] = geo.quat_normalize(quat)
+
+    def _place_object_randomly(self, center: np.ndarray, dist: tuple[float, float] | None = None) -> None:
+        lo, hi = self.bbox
+        radius = float(
+            np.max(np.linalg.norm(np.stack([lo[:2], hi[:2], [lo[0], hi[1]], [hi[0], lo[1]]]), axis=1))
+        )
+        dmin, dmax = dist or (self.cfg.env.min_object_distance, self.cfg.env.max_object_distance)
+        r = max(float(self.rng.uniform(dmin, dmax)), radius + CLEARANCE)
+        ang, yaw = self.rng.uniform(-np.pi, np.pi, size=2)
+        pos = np.array([center[0] + r * np.cos(ang), center[1] + r * np.sin(ang), 0.0])
+        self._place_object(pos, geo.yaw_quat(np.array(yaw)))
+
+    def _place_box_target(self) -> None:
+        """Carry: a target for the box centre on the floor, 1-10 m from the box in a random direction."""
+        lay = self.slot.template.layout  # type: ignore[union-attr]
+        box = self.data.qpos[lay.object_qpos : lay.object_qpos + 3]
+        r = self.rng.uniform(self.cfg.env.min_object_distance, self.cfg.env.max_object_distance)
+        ang = self.rng.uniform(-np.pi, np.pi)
+        rest_z = 0.5 * (self.bbox[1][2] - self.bbox[0][2])
+        self.targets_world[0] = [box[0] + r * np.cos(ang), box[1] + r * np.sin(ang), rest_z]
+
+    def _update_targets(self) -> None:
+        """Maps object-frame targets to the world (static objects) and moves the render markers."""
+        slot = self.slot
+        assert slot is not None
+        if not self.task.free_object:
+            lay, m = slot.template.layout, slot.model
+            pos, quat = m.body_pos[lay.object_body], m.body_quat[lay.object_body]
+            self.targets_world[:] = pos + geo.quat_rotate(quat, self.obj_targets_local)
+        for k, mocap in enumerate(slot.template.layout.marker_mocap):
+            used = k < self.task.num_targets
+            slot.data.mocap_pos[mocap] = self.targets_world[k] if used else [0.0, 0.0, -5.0]
+
+    # -- step -------------------------------------------------------------------------------------------
+    def step(self, ctrl: np.ndarray) -> None:
+        """Applies PD targets `ctrl` [28] (rad) for one control step (cfg.substeps physics steps)."""
+        slot = self.slot
+        assert slot is not None, "reset() first"
+        self.elapsed += 1
+        self._perturb()
+        slot.data.ctrl[:] = ctrl
+        mujoco.mj_step(slot.model, slot.data, nstep=self.substeps)
+        # mj_step leaves body poses one substep stale; features need poses consistent with qpos.
+        mujoco.mj_kinematics(slot.model, slot.data)
+
+    def _perturb(self) -> None:
+        sch, slot = self.schedule, self.slot
+        assert slot is not None
+        self.object_moved = False
+        while sch.next_launch < len(sch.launch_steps) and sch.launch_steps[sch.next_launch] <= self.elapsed:
+            P.launch_projectile(
+                slot.model, slot.data, slot.template.layout, sch.next_launch, self.perturb, self.rng
+            )
+            sch.next_launch += 1
+        if sch.move_step == self.elapsed:
+            self._move_object()
+
+    def _move_object(self) -> None:
+        """Teleports the object (and the carry target with it) by a random offset and yaw."""
+        slot = self.slot
+        assert slot is not None
+        lay = slot.template.layout
+        old = self.data.xpos[lay.object_body].copy()
+        self._place_object_randomly(center=old, dist=self.perturb.move_object_distance)
+        if self.task.free_object:
+            self.targets_world[0, :2] += self.data.qpos[lay.object_qpos : lay.object_qpos + 2] - old[:2]
+        self._update_targets()
+        mujoco.mj_forward(slot.model, self.data)
+        self.object_moved = True
+
+    # -- batch I/O --------------------------------------------------------------------------------------
+    def write_step(self, raw: RawBatch, i: int) -> None:
+        """Writes this env's current simulator state into row `i` of `raw`."""
+        d, lay = self.data, self.slot.template.layout  # type: ignore[union-attr]
+        raw.qpos[i] = d.qpos[: C.HUMANOID_NQ]
+        raw.qvel[i] = d.qvel[: C.HUMANOID_NV]
+        raw.body_pos[i] = d.xpos[1 : 1 + C.NUM_BODIES]
+        raw.obj_pos[i] = d.xpos[lay.object_body]
+        raw.obj_quat[i] = d.xquat[lay.object_body]
+        if lay.object_dof >= 0:
+            raw.obj_qvel[i] = d.qvel[lay.object_dof : lay.object_dof + 6]
+        raw.elapsed[i] = self.elapsed
+
+    def write_episode(self, raw: RawBatch, i: int) -> None:
+        """Writes this episode's constants (targets, bbox) into row `i` of `raw`."""
+        raw.targets[i] = self.targets_world
+        raw.bbox_lo[i], raw.bbox_hi[i] = self.bbox
+        if self.slot is not None and self.slot.template.layout.object_dof < 0:
+            raw.obj_qvel[i] = 0.0

@@ -1,0 +1,194 @@
+"""THE state feature function s_t (114-D) and the per-task goal features g_t. Pure numpy, batched over N.
+
+State s_t (paper section 4; AMP 105-D humanoid observation + object pose), float32 [N, 114]:
+
+| slice            | dims | content                                                                     |
+|------------------|------|-----------------------------------------------------------------------------|
+| ROOT_HEIGHT      | 1    | root (pelvis) height z, m                                                   |
+| ROOT_ROT         | 6    | root rotation tan-norm, WORLD frame                                         |
+| ROOT_LINVEL      | 3    | root linear velocity, heading frame, m/s                                    |
+| ROOT_ANGVEL      | 3    | root angular velocity, heading frame, rad/s                                 |
+| JOINT_ROT        | 52   | per joint in JOINTS order: sphere -> tan-norm of Rx@Ry@Rz (6), hinge -> angle |
+| DOF_VEL          | 28   | DoF velocities, rad/s                                                       |
+| KEY_POS          | 12   | right_hand, left_hand, right_foot, left_foot minus root, heading frame, m   |
+| OBJ_POS          | 3    | object position minus root, heading frame, m                                |
+| OBJ_ROT          | 6    | object rotation tan-norm, heading frame                                     |
+
+The heading frame is the yaw-only frame of the root at the root position (x forward, z up).
+
+Goal features g_t (all positions are relative to the root and rotated into its heading frame, m):
+
+| task           | dims | slices                                                                          |
+|----------------|------|---------------------------------------------------------------------------------|
+| sit            | 27   | [0:3] sit target (hip), [3:27] 8 object bounding-box corners                    |
+| lie            | 30   | [0:3] hip target, [3:6] head target, [6:30] 8 bounding-box corners              |
+| carry(_weights)| 33   | [0:3] box target, [3:27] 8 box corners, [27:30] box lin vel, [30:33] box ang vel |
+
+Box corners are ordered by the bits (x, y, z) of the corner index: corner k uses hi[d] if bit d of k is set.
+The discriminator observation of a transition is `amp_observation` of the last `H` states (oldest first).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from physhsi import geometry as geo
+from physhsi.errors import DataError
+from physhsi.humanoid import constants as C
+
+ROOT_HEIGHT = slice(0, 1)
+ROOT_ROT = slice(1, 7)
+ROOT_LINVEL = slice(7, 10)
+ROOT_ANGVEL = slice(10, 13)
+JOINT_ROT = slice(13, 65)
+DOF_VEL = slice(65, 93)
+KEY_POS = slice(93, 105)
+OBJ_POS = slice(105, 108)
+OBJ_ROT = slice(108, 114)
+STATE_DIM = 114
+HUMANOID_DIM = 105  # the character-only part, s[:105]
+
+GOAL_DIMS: dict[str, int] = {"sit": 27, "lie": 30, "carry": 33, "carry_weights": 33}
+SIT_TARGET = slice(0, 3)
+SIT_CORNERS = slice(3, 27)
+LIE_HIP_TARGET = slice(0, 3)
+LIE_HEAD_TARGET = slice(3, 6)
+LIE_CORNERS = slice(6, 30)
+CARRY_TARGET = slice(0, 3)
+CARRY_CORNERS = slice(3, 27)
+CARRY_BOX_LINVEL = slice(27, 30)
+CARRY_BOX_ANGVEL = slice(30, 33)
+
+_CORNER_BITS = np.array([[(k >> d) & 1 for d in range(3)] for k in range(8)], dtype=np.float64)  # [8,3]
+
+
+_SPHERE_DOFS = np.array(
+    [np.arange(C.JOINTS[j].dofs.start, C.JOINTS[j].dofs.stop) for j in C.SPHERE_JOINTS]
+)  # [8,3]
+_HINGE_DOFS = np.array([C.JOINTS[j].dofs.start for j in C.HINGE_JOINTS])  # [4]
+# Column of each joint's first feature inside the 52-D block, in JOINTS order.
+_JOINT_COLS = np.cumsum([0] + [6 if j.kind == "sphere" else 1 for j in C.JOINTS])[:-1]
+_SPHERE_COLS = (_JOINT_COLS[list(C.SPHERE_JOINTS)][:, None] + np.arange(6)).ravel()  # [48]
+_HINGE_COLS = _JOINT_COLS[list(C.HINGE_JOINTS)]  # [4]
+
+
+def euler_xyz_tan_norm(angles: np.ndarray) -> np.ndarray:
+    """Returns tan-norm [..., 6] of Rx(a) Ry(b) Rz(c) for angles [..., 3] (= tan_norm(euler_xyz_to_quat))."""
+    sa, sb, sc = np.sin(angles[..., 0]), np.sin(angles[..., 1]), np.sin(angles[..., 2])
+    ca, cb, cc = np.cos(angles[..., 0]), np.cos(angles[..., 1]), np.cos(angles[..., 2])
+    out = np.empty((*angles.shape[:-1], 6))
+    # Closed form of the first and third columns of Rx @ Ry @ Rz (cheaper than building quaternions).
+    out[..., 0] = cb * cc
+    out[..., 1] = ca * sc + sa * sb * cc
+    out[..., 2] = sa * sc - ca * sb * cc
+    out[..., 3] = sb
+    out[..., 4] = -sa * cb
+    out[..., 5] = ca * cb
+    return out
+
+
+def joint_rotation_features(dof_pos: np.ndarray) -> np.ndarray:
+    """Returns the 52-D local joint encoding [N, 52] of hinge angles dof_pos [N, 28] (rad)."""
+    n = dof_pos.shape[0]
+    out = np.empty((n, 52))
+    out[:, _SPHERE_COLS] = euler_xyz_tan_norm(dof_pos[:, _SPHERE_DOFS]).reshape(n, 48)
+    out[:, _HINGE_COLS] = dof_pos[:, _HINGE_DOFS]
+    return out
+
+
+def to_heading_frame(root_pos: np.ndarray, root_quat: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Returns world points [N, K, 3] expressed relative to the root in its heading frame [N, K, 3] (m)."""
+    inv = geo.heading_quat_inv(root_quat)[:, None, :]
+    return geo.quat_rotate(inv, points - root_pos[:, None, :])
+
+
+def box_corners(center: np.ndarray, quat: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Returns world corners [N, 8, 3] of boxes [lo, hi] [N, 3] given in the frame (center [N,3], quat [N,4])."""
+    local = lo[:, None, :] + _CORNER_BITS[None] * (hi - lo)[:, None, :]
+    return center[:, None, :] + geo.quat_rotate(quat[:, None, :], local)
+
+
+def _batch(name: str, arr: np.ndarray, tail: tuple[int, ...], n: int | None) -> np.ndarray:
+    a = np.asarray(arr, dtype=np.float64)
+    if a.shape[1:] != tail or (n is not None and a.shape[0] != n):
+        want = ["N", *tail]
+        raise DataError(f"state_features '{name}': expected shape {want} (N={n}), got {list(a.shape)}")
+    return a
+
+
+def state_features(
+    root_pos: np.ndarray,
+    root_quat: np.ndarray,
+    root_linvel: np.ndarray,
+    root_angvel: np.ndarray,
+    dof_pos: np.ndarray,
+    dof_vel: np.ndarray,
+    key_pos: np.ndarray,
+    obj_pos: np.ndarray,
+    obj_quat: np.ndarray,
+) -> np.ndarray:
+    """Returns the 114-D state s_t, float32 [N, 114] (slice table in the module docstring).
+
+    Inputs (world frame, m, rad, s): root_pos [N,3], root_quat [N,4] wxyz, root_linvel [N,3],
+    root_angvel [N,3], dof_pos [N,28], dof_vel [N,28], key_pos [N,4,3] (KEY_BODIES order),
+    obj_pos [N,3], obj_quat [N,4].
+    """
+    root_pos = _batch("root_pos", root_pos, (3,), None)
+    n = root_pos.shape[0]
+    root_quat = _batch("root_quat", root_quat, (4,), n)
+    lin, ang = _batch("root_linvel", root_linvel, (3,), n), _batch("root_angvel", root_angvel, (3,), n)
+    dof_pos, dof_vel = _batch("dof_pos", dof_pos, (28,), n), _batch("dof_vel", dof_vel, (28,), n)
+    key_pos = _batch("key_pos", key_pos, (4, 3), n)
+    obj_pos, obj_quat = _batch("obj_pos", obj_pos, (3,), n), _batch("obj_quat", obj_quat, (4,), n)
+    inv = geo.heading_quat_inv(root_quat)
+    out = np.empty((n, STATE_DIM), dtype=np.float32)
+    out[:, ROOT_HEIGHT] = root_pos[:, 2:3]
+    out[:, ROOT_ROT] = geo.tan_norm(root_quat)
+    out[:, ROOT_LINVEL] = geo.quat_rotate(inv, lin)
+    out[:, ROOT_ANGVEL] = geo.quat_rotate(inv, ang)
+    out[:, JOINT_ROT] = joint_rotation_features(dof_pos)
+    out[:, DOF_VEL] = dof_vel
+    out[:, KEY_POS] = to_heading_frame(root_pos, root_quat, key_pos).reshape(n, 12)
+    out[:, OBJ_POS] = geo.quat_rotate(inv, obj_pos - root_pos)
+    out[:, OBJ_ROT] = geo.tan_norm(geo.quat_mul(inv, obj_quat))
+    return out
+
+
+def amp_observation(history: np.ndarray) -> np.ndarray:
+    """Returns the discriminator input [N, H*114] of states history [H, N, 114] ordered oldest first."""
+    h = np.asarray(history)
+    if h.ndim != 3 or h.shape[2] != STATE_DIM:
+        raise DataError(f"amp_observation 'history': expected shape [H, N, {STATE_DIM}], got {list(h.shape)}")
+    return np.ascontiguousarray(np.transpose(h, (1, 0, 2)).reshape(h.shape[1], -1))
+
+
+def sit_goal(
+    root_pos: np.ndarray, root_quat: np.ndarray, target: np.ndarray, corners: np.ndarray
+) -> np.ndarray:
+    """Returns sit goal features float32 [N, 27] from the world sit target [N,3] and bbox corners [N,8,3]."""
+    pts = np.concatenate([target[:, None], corners], axis=1)
+    return to_heading_frame(root_pos, root_quat, pts).reshape(len(root_pos), -1).astype(np.float32)
+
+
+def lie_goal(
+    root_pos: np.ndarray, root_quat: np.ndarray, hip: np.ndarray, head: np.ndarray, corners: np.ndarray
+) -> np.ndarray:
+    """Returns lie goal features float32 [N, 30] from world hip/head targets [N,3] and corners [N,8,3]."""
+    pts = np.concatenate([hip[:, None], head[:, None], corners], axis=1)
+    return to_heading_frame(root_pos, root_quat, pts).reshape(len(root_pos), -1).astype(np.float32)
+
+
+def carry_goal(
+    root_pos: np.ndarray,
+    root_quat: np.ndarray,
+    target: np.ndarray,
+    corners: np.ndarray,
+    box_linvel: np.ndarray,
+    box_angvel: np.ndarray,
+) -> np.ndarray:
+    """Returns carry goal features float32 [N, 33]: box target, box corners, box velocities (world in)."""
+    n = len(root_pos)
+    pts = to_heading_frame(root_pos, root_quat, np.concatenate([target[:, None], corners], axis=1))
+    inv = geo.heading_quat_inv(root_quat)
+    vel = np.concatenate([geo.quat_rotate(inv, box_linvel), geo.quat_rotate(inv, box_angvel)], axis=1)
+    return np.concatenate([pts.reshape(n, -1), vel], axis=1).astype(np.float32)

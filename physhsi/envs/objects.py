@@ -1,0 +1,38 @@
+"""Which `SceneObject`s a vector env compiles: a small seeded pool drawn from the task's training set.
+
+The scene package defines the training set (`cfg.scene.train_instances` procedural instances split over
+the task's families); a vector env only needs `cfg.env.scene_pool_size` of them, so this module builds just
+the drawn instances (`make_instance`) instead of all of them. Carry tasks use the default box.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from physhsi.config import Config
+from physhsi.errors import ConfigError
+from physhsi.scene import families
+from physhsi.scene.objects import SceneObject
+from physhsi.seeding import derive_seed
+
+
+def _train_index(task: str, n_train: int) -> list[tuple[str, int]]:
+    counts = families.allocate(families.TASK_FAMILIES[task], n_train)
+    return [(fam, i) for fam, c in counts.items() for i in range(c)]
+
+
+def object_pool(task: str, cfg: Config, seed: int) -> list[SceneObject]:
+    """Returns the pool of scale-1 objects for `task` ('sit' | 'lie' | 'carry'), reproducible from `seed`."""
+    if task == "carry":
+        return [families.make_box(cfg.scene.box_size)]
+    if task not in families.TASK_FAMILIES:
+        raise ConfigError(f"task.name: no object families for task {task!r}")
+    size = cfg.env.scene_pool_size
+    if size < 1:
+        raise ConfigError(f"env.scene_pool_size: must be >= 1, got {size}")
+    index = _train_index(task, cfg.scene.train_instances)
+    if not index:
+        raise ConfigError(f"scene.train_instances: must be >= 1 for task {task!r}")
+    rng = np.random.default_rng(derive_seed(seed, "object_pool", task))
+    picks = rng.choice(len(index), size=min(size, len(index)), replace=False)
+    return [families.make_instance(index[p][0], cfg.scene.seed, "train", index[p][1]) for p in sorted(picks)]

@@ -1,0 +1,193 @@
+"""The task registry: sit, lie, carry, carry_weights. Goal features, reward, success and failure per task.
+
+A `TaskSpec` is plain data plus pure batched functions over a `RawBatch`; the env and vector env are the
+same for every task. Early termination (paper section 6): from the second control step on, any body other
+than the feet and hands below `cfg.env.termination_height`; in carry also a dropped or kicked box (see
+`box_failure`). Success follows paper section 7.1 (sit hip < 0.2 m, lie hip and head < 0.3 m, carry box
+< 0.2 m from the target).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from physhsi.config import Config
+from physhsi.envs import features as F
+from physhsi.envs import rewards as R
+from physhsi.envs.batch import RawBatch
+from physhsi.errors import ConfigError
+from physhsi.humanoid import constants as C
+
+if TYPE_CHECKING:
+    from physhsi.envs.hsi_env import HSIEnv
+    from physhsi.envs.vec_env import VecEnv
+
+LIE_SUCCESS = 0.30  # m, paper section 7.1
+BOX_KICK_SPEED = 1.0  # m/s, horizontal box speed that counts as kicked while the box is low
+
+
+def _sit_goal(b: RawBatch) -> np.ndarray:
+    return F.sit_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.corners())
+
+
+def _lie_goal(b: RawBatch) -> np.ndarray:
+    return F.lie_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.targets[:, 1], b.corners())
+
+
+def _carry_goal(b: RawBatch) -> np.ndarray:
+    lin, ang = b.obj_velocities_world()
+    return F.carry_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.corners(), lin, ang)
+
+
+def _sit_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarray:
+    return R.sit_reward(
+        root_pos=b.root_pos,
+        prev_root_pos=prev.root_pos,
+        root_quat=b.root_quat,
+        obj_pos=b.obj_pos,
+        sit_target=b.targets[:, 0],
+        dt=dt,
+        target_speed=cfg.task.target_speed,
+    )
+
+
+def _lie_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarray:
+    return R.lie_reward(
+        root_pos=b.root_pos,
+        prev_root_pos=prev.root_pos,
+        root_quat=b.root_quat,
+        head_pos=b.body_pos[:, C.HEAD_ID],
+        obj_pos=b.obj_pos,
+        hip_target=b.targets[:, 0],
+        head_target=b.targets[:, 1],
+        dt=dt,
+        target_speed=cfg.task.target_speed,
+    )
+
+
+def _carry_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarray:
+    return R.carry_reward(
+        root_pos=b.root_pos,
+        prev_root_pos=prev.root_pos,
+        hand_pos=b.body_pos[:, list(C.HAND_IDS)],
+        box_pos=b.box_center(),
+        prev_box_pos=prev.box_center(),
+        box_rest_z=0.5 * (b.bbox_hi[:, 2] - b.bbox_lo[:, 2]),
+        target=b.targets[:, 0],
+        dt=dt,
+        target_speed=cfg.task.target_speed,
+    )
+
+
+def _sit_success(b: RawBatch, cfg: Config) -> np.ndarray:
+    return R.sit_success(b.root_pos, b.targets[:, 0], cfg.task.success_threshold)
+
+
+def _lie_success(b: RawBatch, cfg: Config) -> np.ndarray:
+    return R.lie_success(b.root_pos, b.body_pos[:, C.HEAD_ID], b.targets[:, 0], b.targets[:, 1], LIE_SUCCESS)
+
+
+def _carry_success(b: RawBatch, cfg: Config) -> np.ndarray:
+    return R.carry_success(b.box_center(), b.targets[:, 0], cfg.task.success_threshold)
+
+
+def fallen(b: RawBatch, cfg: Config) -> np.ndarray:
+    """Returns bool [M]: a body other than feet and hands is below the termination height (after step 1)."""
+    low = np.any(b.body_pos[:, list(C.TERMINATION_BODY_IDS), 2] < cfg.env.termination_height, axis=1)
+    return low & (b.elapsed > 1)
+
+
+def box_low(b: RawBatch, cfg: Config) -> np.ndarray:
+    """Returns bool [M]: the lowest box corner is within `cfg.env.box_termination_height` of the ground."""
+    return np.min(b.corners()[:, :, 2], axis=1) < cfg.env.box_termination_height
+
+
+def box_failure(b: RawBatch, cfg: Config, lifted_ever: np.ndarray) -> np.ndarray:
+    """Returns bool [M]: the box is low (bottom < 0.3 m) away from its target after it had been lifted
+    (dropped), or low and sliding faster than 1 m/s (kicked). A box resting on the floor before pick-up
+    is not a failure; neither is putting it down within 0.5 m (horizontal) of the target."""
+    center = b.box_center()
+    far = np.linalg.norm((b.targets[:, 0] - center)[:, :2], axis=1) > R.CARRY_NEAR
+    kicked = np.linalg.norm(b.obj_qvel[:, 0:2], axis=1) > BOX_KICK_SPEED
+    return box_low(b, cfg) & far & (lifted_ever | kicked) & (b.elapsed > 1)
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """One task: its object pool kind, episode length, goal size and batched task functions."""
+
+    name: str
+    objects: str  # object family group: 'sit' | 'lie' | 'carry'
+    episode_seconds: float
+    goal_dim: int
+    goal: Callable[[RawBatch], np.ndarray]
+    reward: Callable[[RawBatch, RawBatch, float, Config], np.ndarray]
+    success: Callable[[RawBatch, Config], np.ndarray]
+    free_object: bool = False
+    vary_mass: bool = False  # carry_weights: fixed box size, mass uniform in cfg.task.box_mass_range
+    num_targets: int = 1
+
+    @property
+    def carries(self) -> bool:
+        """Returns True for tasks with a free box (box-failure termination applies)."""
+        return self.free_object
+
+
+TASKS: dict[str, TaskSpec] = {
+    "sit": TaskSpec("sit", "sit", 10.0, F.GOAL_DIMS["sit"], _sit_goal, _sit_reward, _sit_success),
+    "lie": TaskSpec(
+        "lie", "lie", 10.0, F.GOAL_DIMS["lie"], _lie_goal, _lie_reward, _lie_success, num_targets=2
+    ),
+    "carry": TaskSpec(
+        "carry",
+        "carry",
+        15.0,
+        F.GOAL_DIMS["carry"],
+        _carry_goal,
+        _carry_reward,
+        _carry_success,
+        free_object=True,
+    ),
+    "carry_weights": TaskSpec(
+        "carry_weights",
+        "carry",
+        15.0,
+        F.GOAL_DIMS["carry_weights"],
+        _carry_goal,
+        _carry_reward,
+        _carry_success,
+        free_object=True,
+        vary_mass=True,
+    ),
+}
+
+
+def get_task(name: str) -> TaskSpec:
+    """Returns the TaskSpec called `name`; raises ConfigError listing the valid names otherwise."""
+    if name not in TASKS:
+        raise ConfigError(f"task.name: unknown task {name!r}; valid tasks: {', '.join(TASKS)}")
+    return TASKS[name]
+
+
+def episode_steps(task: TaskSpec, cfg: Config) -> int:
+    """Returns the episode length in control steps (cfg.task.episode_seconds, 0 = the task default)."""
+    seconds = cfg.task.episode_seconds or task.episode_seconds
+    return max(1, round(seconds * cfg.env.control_hz))
+
+
+def make_env(task_name: str, cfg: Config, **kwargs: Any) -> HSIEnv:
+    """Returns a gymnasium `HSIEnv` for `task_name` (keyword arguments go to HSIEnv)."""
+    from physhsi.envs.hsi_env import HSIEnv
+
+    return HSIEnv(get_task(task_name), cfg, **kwargs)
+
+
+def make_vec_env(task_name: str, cfg: Config, num_envs: int | None = None, **kwargs: Any) -> VecEnv:
+    """Returns a `VecEnv` of `num_envs` (default cfg.env.num_envs) environments of `task_name`."""
+    from physhsi.envs.vec_env import VecEnv
+
+    return VecEnv(get_task(task_name), cfg, num_envs=num_envs or cfg.env.num_envs, **kwargs)
