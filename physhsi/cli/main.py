@@ -20,6 +20,7 @@ COMMANDS: dict[str, str] = {
     "config": "physhsi.cli.config_cmd",
     "doctor": "physhsi.cli.doctor",
     "render": "physhsi.cli.render_cmd",
+    "motions": "physhsi.cli.motions_cmd",
     "objects": "physhsi.cli.objects_cmd",
     "plot": "physhsi.cli.plot_cmd",
 }
