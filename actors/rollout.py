@@ -1,0 +1,154 @@
+"""The pure rollout loop: step M environments with one batched inference per step and cut T x M fragments.
+
+No Ray, no gRPC: `envs` is anything shaped like `physhsi.envs.vec_env.VecEnv`, `policy` anything with
+`act(obs, deterministic, rng)` and a `version`, and fragments go to a `sink` callable. The Ray actor and the
+standalone `physhsi actor` process both call `collect_fragment` in a loop, refreshing the policy between
+fragments (never inside one, so every fragment is on-policy for exactly one version).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from physhsi.fragment import Fragment
+
+
+class StepLike(Protocol):
+    """What `VecEnv.step` returns (see physhsi.envs.vec_env.VecStep)."""
+
+    @property
+    def obs(self) -> np.ndarray: ...
+
+    @property
+    def amp_obs(self) -> np.ndarray: ...
+
+    @property
+    def reward(self) -> np.ndarray: ...
+
+    @property
+    def terminated(self) -> np.ndarray: ...
+
+    @property
+    def truncated(self) -> np.ndarray: ...
+
+    @property
+    def final_obs(self) -> np.ndarray: ...
+
+    @property
+    def episode_return(self) -> np.ndarray: ...
+
+    @property
+    def episode_success(self) -> np.ndarray: ...
+
+
+class EnvsLike(Protocol):
+    """A vector environment of M envs with auto-reset."""
+
+    num_envs: int
+
+    def reset(self) -> np.ndarray: ...
+
+    def step(self, actions: np.ndarray) -> StepLike: ...
+
+
+class PolicyLike(Protocol):
+    """A CPU policy: actions [M, 28] and log-probs [M] for observations [M, Do]."""
+
+    version: int
+
+    def act(
+        self, obs: np.ndarray, deterministic: bool = False, rng: np.random.Generator | None = None
+    ) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+@dataclass(frozen=True)
+class FragmentMeta:
+    """Identity stamped on every fragment of one actor process."""
+
+    actor_id: str
+    incarnation: str
+    task: str
+
+
+def collect_fragment(
+    envs: EnvsLike,
+    policy: PolicyLike,
+    obs: np.ndarray,
+    horizon: int,
+    seq: int,
+    meta: FragmentMeta,
+    rng: np.random.Generator,
+) -> tuple[Fragment, np.ndarray]:
+    """Steps `envs` `horizon` times from observations `obs` [M, Do] with `policy`.
+
+    Returns (fragment, next_obs [M, Do]); next_obs is where the following fragment starts.
+    """
+    m = envs.num_envs
+    obs_buf = np.empty((horizon + 1, m, obs.shape[-1]), np.float32)
+    act_buf = np.empty((horizon, m, 28), np.float32)
+    logp_buf = np.empty((horizon, m), np.float32)
+    rew_buf = np.empty((horizon, m), np.float32)
+    term_buf = np.empty((horizon, m), bool)
+    trunc_buf = np.empty((horizon, m), bool)
+    amp_rows: list[np.ndarray] = []
+    timeout_rows: list[np.ndarray] = []
+    ep_returns: list[np.ndarray] = []
+    ep_success: list[np.ndarray] = []
+    for t in range(horizon):
+        obs_buf[t] = obs
+        actions, logp = policy.act(obs, deterministic=False, rng=rng)
+        step = envs.step(actions)
+        act_buf[t], logp_buf[t], rew_buf[t] = actions, logp, step.reward
+        term_buf[t], trunc_buf[t] = step.terminated, step.truncated
+        amp_rows.append(np.asarray(step.amp_obs, np.float32))
+        timeout_rows.append(np.asarray(step.final_obs, np.float32)[step.truncated])
+        done = step.terminated | step.truncated
+        ep_returns.append(step.episode_return[done])
+        ep_success.append(step.episode_success[done])
+        obs = step.obs
+    obs_buf[horizon] = obs
+    fragment = Fragment(
+        actor_id=meta.actor_id,
+        incarnation=meta.incarnation,
+        seq=seq,
+        policy_version=int(policy.version),
+        task=meta.task,
+        obs=obs_buf,
+        amp_obs=np.stack(amp_rows),
+        actions=act_buf,
+        logp=logp_buf,
+        task_rewards=rew_buf,
+        terminations=term_buf,
+        timeouts=trunc_buf,
+        timeout_obs=np.concatenate(timeout_rows).reshape(-1, obs.shape[-1]).astype(np.float32),
+        episode_returns=np.concatenate(ep_returns).astype(np.float32),
+        episode_successes=np.concatenate(ep_success).astype(np.float32),
+    )
+    return fragment, obs
+
+
+def rollout_loop(
+    envs: EnvsLike,
+    get_policy: Callable[[], PolicyLike],
+    sink: Callable[[Fragment], None],
+    horizon: int,
+    meta: FragmentMeta,
+    rng: np.random.Generator,
+    should_stop: Callable[[], bool],
+    max_fragments: int | None = None,
+) -> int:
+    """Collects fragments into `sink` until `should_stop()` (checked between fragments); returns the count.
+
+    `get_policy()` is called before each fragment and may return a newer policy version.
+    """
+    obs = envs.reset()
+    seq = 0
+    while not should_stop() and (max_fragments is None or seq < max_fragments):
+        fragment, obs = collect_fragment(envs, get_policy(), obs, horizon, seq, meta, rng)
+        sink(fragment)
+        seq += 1
+    return seq

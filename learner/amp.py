@@ -1,0 +1,54 @@
+"""AMP discriminator losses and the style reward (pure tensor functions).
+
+Loss (method.md section 4, paper eq. 3-5): 0.5 * (BCE(demo, 1) + BCE(agent, 0)) + w_gp * E||dD/dx_demo||^2
++ logit_reg * ||W_logit||^2 + weight_decay * sum ||W||^2. The gradient is taken w.r.t. the *normalized*
+discriminator input, i.e. the network's actual input.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+MIN_ONE_MINUS_PROB = 1e-4
+
+
+def style_reward(logits: torch.Tensor, scale: float) -> torch.Tensor:
+    """Returns r_S = -log(max(1 - sigmoid(D), 1e-4)) * scale [N] for discriminator logits [N]."""
+    prob = torch.sigmoid(logits)
+    return -torch.log(torch.clamp(1.0 - prob, min=MIN_ONE_MINUS_PROB)) * scale
+
+
+def disc_bce_loss(demo_logits: torch.Tensor, agent_logits: torch.Tensor) -> torch.Tensor:
+    """Returns 0.5 * (BCE(demo logits [Nd], 1) + BCE(agent logits [Na], 0)) as a scalar."""
+    demo = F.binary_cross_entropy_with_logits(demo_logits, torch.ones_like(demo_logits))
+    agent = F.binary_cross_entropy_with_logits(agent_logits, torch.zeros_like(agent_logits))
+    return 0.5 * (demo + agent)
+
+
+def gradient_penalty(logits: torch.Tensor, inputs: torch.Tensor) -> torch.Tensor:
+    """Returns E_n ||d logits_n / d inputs_n||^2 (scalar) for logits [N] computed from inputs [N, D].
+
+    `inputs` must require grad; the graph is kept so the penalty itself can be back-propagated.
+    """
+    (grad,) = torch.autograd.grad(logits.sum(), inputs, create_graph=True)
+    return grad.square().sum(-1).mean()
+
+
+def squared_weights(layers: Iterable[nn.Module]) -> torch.Tensor:
+    """Returns the sum of squared weights (not biases) of the Linear layers among `layers`."""
+    total = torch.zeros(())
+    for layer in layers:
+        if isinstance(layer, nn.Linear):
+            total = total.to(layer.weight.device) + layer.weight.square().sum()
+    return total
+
+
+def disc_accuracy(demo_logits: torch.Tensor, agent_logits: torch.Tensor) -> tuple[float, float]:
+    """Returns (fraction of demo logits > 0, fraction of agent logits < 0)."""
+    demo_acc = float((demo_logits > 0).float().mean()) if demo_logits.numel() else 0.0
+    agent_acc = float((agent_logits < 0).float().mean()) if agent_logits.numel() else 0.0
+    return demo_acc, agent_acc

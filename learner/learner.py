@@ -1,0 +1,303 @@
+"""The Learner: ingests fragments, trains PPO + the scene-conditioned AMP discriminator, versions weights.
+
+One Adam optimizer over policy, value and discriminator with the combined loss
+`policy + critic_coef * value + bounds_coef * bounds + disc_coef * disc` (as the public AMP code). Gradient
+norms are clipped per network so a large discriminator gradient cannot shrink the policy step.
+All randomness of an update (minibatch order, demo/replay draws, replay subsampling) comes from one numpy
+Generator that is part of the state, so a resumed learner continues bit-for-bit.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from learner.amp import disc_accuracy, disc_bce_loss, gradient_penalty, squared_weights
+from learner.amp import style_reward as amp_style_reward
+from learner.batch import Batch, amp_observations, build_batch, observations
+from learner.ppo import bounds_loss, normalize_advantages, ppo_clip_loss, value_loss
+from learner.replay import SampleBuffer
+from physhsi.config import Config
+from physhsi.errors import DataError
+from physhsi.fragment import Fragment
+from physhsi.models import Networks, PolicyState, gaussian_logp
+from physhsi.seeding import derive_seed
+
+DemoSampler = Callable[[int, np.random.Generator], np.ndarray]
+COUNTERS = (
+    "samples_received",
+    "samples_trained",
+    "fragments_received",
+    "dropped_stale",
+    "dropped_duplicate",
+    "dropped_future",
+    "updates",
+)
+
+
+class Learner:
+    """PPO + AMP learner over `Fragment`s; see docs/architecture.md for the interface contract."""
+
+    def __init__(
+        self,
+        cfg: Config,
+        obs_dim: int,
+        amp_dim: int,
+        demo_sampler: DemoSampler,
+        device: str = "cpu",
+        *,
+        action_dim: int = 28,
+    ) -> None:
+        self.cfg = cfg
+        self.obs_dim, self.amp_dim, self.action_dim = obs_dim, amp_dim, action_dim
+        self.device = torch.device(device)
+        self._demo_sampler = demo_sampler
+        with torch.random.fork_rng(devices=[]):  # init from the config seed without touching global RNG
+            torch.manual_seed(derive_seed(cfg.learner.seed, "networks"))
+            self.nets = Networks(
+                obs_dim,
+                amp_dim,
+                action_dim,
+                policy_hidden=cfg.ppo.policy_hidden,
+                value_hidden=cfg.ppo.value_hidden,
+                disc_hidden=cfg.amp.disc_hidden,
+                action_log_std=cfg.ppo.action_log_std,
+            ).to(self.device)
+        self.optimizer = torch.optim.Adam(self.nets.parameters(), lr=cfg.ppo.learning_rate, eps=1e-8)
+        self.rng = np.random.default_rng(derive_seed(cfg.learner.seed, "learner"))
+        self.replay = SampleBuffer(cfg.amp.replay_size, amp_dim, cfg.amp.replay_keep_prob, self.device)
+        self.demos = SampleBuffer(cfg.amp.demo_buffer_size, amp_dim, 1.0, self.device)
+        self.version = 0
+        self.counters: dict[str, int] = dict.fromkeys(COUNTERS, 0)
+        self._pending: list[Fragment] = []
+        self._pending_samples = 0
+        self._last_seq: dict[str, int] = {}
+
+    # ------------------------------------------------------------------ data in
+    def ingest(self, fragment: Fragment) -> bool:
+        """Queues `fragment` for the next update; returns False when dropped (stale, duplicate, future).
+
+        Raises DataError if its shapes or values are invalid. A fragment is stale when it was collected
+        more than `cfg.ppo.max_policy_lag` versions ago; a duplicate repeats (or precedes) a `seq` already
+        seen from the same actor incarnation (streams are ordered, so a lower seq is a resend).
+        """
+        fragment.validate(self.obs_dim, self.amp_dim, self.action_dim)
+        self.counters["fragments_received"] += 1
+        self.counters["samples_received"] += fragment.num_samples
+        key = f"{fragment.actor_id}\x1f{fragment.incarnation}"
+        if fragment.seq <= self._last_seq.get(key, -1):
+            self.counters["dropped_duplicate"] += 1
+            return False
+        self._last_seq[key] = fragment.seq
+        if fragment.policy_version > self.version:
+            self.counters["dropped_future"] += 1
+            return False
+        if self.version - fragment.policy_version > self.cfg.ppo.max_policy_lag:
+            self.counters["dropped_stale"] += 1
+            return False
+        self._pending.append(fragment)
+        self._pending_samples += fragment.num_samples
+        return True
+
+    def ready(self) -> bool:
+        """Returns True when the queued fragments hold at least `cfg.ppo.batch_samples` transitions."""
+        return self._pending_samples >= self.cfg.ppo.batch_samples
+
+    @property
+    def pending_samples(self) -> int:
+        """Returns the number of queued, not yet trained transitions."""
+        return self._pending_samples
+
+    def policy_state(self) -> PolicyState:
+        """Returns the current policy weights + obs normalizer as a PolicyState tagged with `version`."""
+        return PolicyState.from_module(self.nets.policy, self.version)
+
+    @torch.no_grad()
+    def style_reward(self, amp_obs: np.ndarray) -> np.ndarray:
+        """Returns the style reward r_S [N] (before w_S) of raw AMP observations [N, Da] (float32)."""
+        logits = self.nets.disc_logits(torch.as_tensor(amp_obs, dtype=torch.float32, device=self.device))
+        return amp_style_reward(logits, self.cfg.amp.disc_reward_scale).cpu().numpy()
+
+    # ------------------------------------------------------------------ update
+    def _fetch_demos(self, n: int) -> torch.Tensor:
+        """Returns n demo rows [n, Da] from the injected sampler; raises DataError on a bad shape/value."""
+        rows = np.asarray(self._demo_sampler(n, self.rng), dtype=np.float32)
+        if rows.shape != (n, self.amp_dim):
+            raise DataError(f"demo sampler: expected shape [{n}, {self.amp_dim}], got {list(rows.shape)}")
+        if not np.all(np.isfinite(rows)):
+            raise DataError("demo sampler: returned NaN or Inf")
+        return torch.from_numpy(rows).to(self.device)
+
+    def update(self) -> dict[str, float]:
+        """Trains on all queued fragments (PPO epochs + discriminator) and returns metrics.
+
+        Metrics: losses, mean task/style/combined reward, disc accuracy and mean logits on demo and agent
+        samples, clip fraction, approx KL, samples trained, the new `version`, and the counters.
+        """
+        if not self._pending:
+            raise RuntimeError("Learner.update() called with no queued fragments")
+        frags, self._pending, self._pending_samples = self._pending, [], 0
+        if len(self.demos) == 0:
+            self.demos.store(self._fetch_demos(self.cfg.amp.demo_buffer_size), self.rng)
+        self.nets.policy.obs_norm.update(observations(frags, self.device))
+        agent_amp = amp_observations(frags, self.device)
+        self.nets.amp_norm.update(torch.cat([agent_amp, self.demos.sample(len(agent_amp), self.rng)]))
+        batch = build_batch(frags, self.nets, self.cfg, self.device)
+        self.nets.value_norm.update(batch.returns)
+        stats = self._train_epochs(batch)
+        self.replay.store(agent_amp, self.rng)
+        self.version += 1
+        self.counters["updates"] += 1
+        self.counters["samples_trained"] += batch.size
+        return self._metrics(batch, frags, stats)
+
+    def _train_epochs(self, batch: Batch) -> dict[str, list[float]]:
+        """Runs cfg.ppo.epochs passes of shuffled minibatches; returns per-minibatch diagnostics."""
+        ppo = self.cfg.ppo
+        adv = normalize_advantages(batch.advantages) if ppo.normalize_advantage else batch.advantages
+        target_v = self.nets.value_norm.normalize(batch.returns, clip=False)
+        stats: dict[str, list[float]] = defaultdict(list)
+        mb = min(ppo.minibatch_size, batch.size)
+        for _ in range(ppo.epochs):
+            self.demos.store(self._fetch_demos(self.cfg.amp.demo_batch_size), self.rng)
+            perm = torch.from_numpy(self.rng.permutation(batch.size)).to(self.device)
+            for start in range(0, batch.size - mb + 1, mb):  # drop a ragged tail: equal-size steps
+                self._train_minibatch(batch, adv, target_v, perm[start : start + mb], stats)
+        return stats
+
+    def _train_minibatch(
+        self,
+        batch: Batch,
+        adv: torch.Tensor,
+        target_v: torch.Tensor,
+        idx: torch.Tensor,
+        stats: dict[str, list[float]],
+    ) -> None:
+        """One optimizer step on minibatch rows `idx` [B]; appends diagnostics to `stats`."""
+        cfg = self.cfg
+        obs = batch.obs[idx]
+        mean = self.nets.policy(obs)
+        logp = gaussian_logp(batch.actions[idx], mean, self.nets.policy.log_std)
+        pl = ppo_clip_loss(logp, batch.behaviour_logp[idx], adv[idx], cfg.ppo.clip_ratio)
+        vl = value_loss(self.nets.value_normalized(obs), target_v[idx])
+        bl = bounds_loss(mean)
+        disc_total, disc_stats = self._disc_loss(batch.amp_obs[idx[: cfg.amp.disc_minibatch_size]])
+        loss = (
+            pl.loss
+            + cfg.ppo.critic_coef * vl
+            + cfg.ppo.bounds_loss_coef * bl
+            + cfg.amp.disc_coef * disc_total
+        )
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        nets: dict[str, nn.Module] = {"policy": self.nets.policy, "value": self.nets.value_net}
+        nets["disc"] = self.nets.disc
+        for name, module in nets.items():
+            norm = nn.utils.clip_grad_norm_(module.parameters(), cfg.ppo.grad_norm)
+            stats[f"grad_norm_{name}"].append(float(norm))
+        self.optimizer.step()
+        stats["policy_loss"].append(float(pl.loss.detach()))
+        stats["value_loss"].append(float(vl.detach()))
+        stats["bounds_loss"].append(float(bl.detach()))
+        stats["clip_fraction"].append(float(pl.clip_fraction))
+        stats["approx_kl"].append(float(pl.approx_kl))
+        for key, value in disc_stats.items():
+            stats[key].append(value)
+
+    def _disc_loss(self, agent_rows: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
+        """Returns the discriminator loss (scalar) for agent rows [B, Da] + replay vs demo, and stats."""
+        amp = self.cfg.amp
+        n = len(agent_rows)
+        norm = self.nets.amp_norm
+        agent = norm.normalize(torch.cat([agent_rows, self.replay.sample(n, self.rng)]))
+        demo = norm.normalize(self.demos.sample(n, self.rng)).requires_grad_(True)
+        demo_logits = self.nets.disc_logits_normalized(demo)
+        agent_logits = self.nets.disc_logits_normalized(agent)
+        bce = disc_bce_loss(demo_logits, agent_logits)
+        gp = gradient_penalty(demo_logits, demo)
+        logit_reg = squared_weights([self.nets.disc_logit_layer()])
+        decay = squared_weights(self.nets.disc)
+        total = (
+            bce + amp.disc_grad_penalty * gp + amp.disc_logit_reg * logit_reg + amp.disc_weight_decay * decay
+        )
+        demo_acc, agent_acc = disc_accuracy(demo_logits.detach(), agent_logits.detach())
+        return total, {
+            "disc_loss": float(total.detach()),
+            "disc_bce": float(bce.detach()),
+            "disc_grad_penalty": float(gp.detach()),
+            "disc_demo_acc": demo_acc,
+            "disc_agent_acc": agent_acc,
+            "disc_demo_logit": float(demo_logits.detach().mean()),
+            "disc_agent_logit": float(agent_logits.detach().mean()),
+        }
+
+    def _metrics(
+        self, batch: Batch, frags: list[Fragment], stats: dict[str, list[float]]
+    ) -> dict[str, float]:
+        """Returns the flat metrics dict of one update (means over minibatches, batch reward stats)."""
+        amp = self.cfg.amp
+        out = {key: float(np.mean(values)) for key, values in stats.items()}
+        reward = amp.task_reward_weight * batch.task_rewards + amp.style_reward_weight * batch.style_rewards
+        out.update(
+            task_reward=float(batch.task_rewards.mean()),
+            style_reward=float(batch.style_rewards.mean()),
+            reward=float(reward.mean()),
+            value_mean=float(batch.values.mean()),
+            return_mean=float(batch.returns.mean()),
+            advantage_std=float(batch.advantages.std()) if batch.size > 1 else 0.0,
+            batch_samples=float(batch.size),
+            version=float(self.version),
+        )
+        returns = np.concatenate([f.episode_returns for f in frags])
+        if len(returns):
+            out["episode_return"] = float(returns.mean())
+            out["episodes"] = float(len(returns))
+        successes = np.concatenate([f.episode_successes for f in frags])
+        if len(successes):
+            out["success_rate"] = float(successes.mean())
+        out.update({key: float(value) for key, value in self.counters.items()})
+        return out
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self) -> dict[str, Any]:
+        """Returns everything needed to resume exactly, as tensors and plain Python types only.
+
+        Queued (untrained) fragments are not included: a resumed learner starts with an empty queue.
+        """
+        return {
+            "dims": {"obs": self.obs_dim, "amp": self.amp_dim, "action": self.action_dim},
+            "nets": self.nets.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "replay": self.replay.state_dict(),
+            "demos": self.demos.state_dict(),
+            "numpy_rng": json.dumps(self.rng.bit_generator.state),
+            "torch_rng": torch.get_rng_state(),
+            "version": self.version,
+            "counters": dict(self.counters),
+            "last_seq": dict(self._last_seq),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restores `state_dict()` output; raises DataError when it belongs to different dimensions."""
+        dims = {"obs": self.obs_dim, "amp": self.amp_dim, "action": self.action_dim}
+        if state.get("dims") != dims:
+            raise DataError(f"learner state: dims {state.get('dims')} do not match this learner's {dims}")
+        try:
+            self.nets.load_state_dict(state["nets"])
+            self.optimizer.load_state_dict(state["optimizer"])
+        except (RuntimeError, ValueError, KeyError) as exc:
+            raise DataError(f"learner state: network/optimizer tensors do not fit: {exc}") from None
+        self.replay.load_state_dict(state["replay"])
+        self.demos.load_state_dict(state["demos"])
+        self.rng.bit_generator.state = json.loads(state["numpy_rng"])
+        torch.set_rng_state(state["torch_rng"])
+        self.version = int(state["version"])
+        self.counters = {key: int(state["counters"].get(key, 0)) for key in COUNTERS}
+        self._last_seq = {str(k): int(v) for k, v in state["last_seq"].items()}
+        self._pending, self._pending_samples = [], 0

@@ -1,0 +1,222 @@
+"""Learner ingest/update/version contract, exact checkpoint resume, and bad-input errors."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from learner.checkpoint import (
+    checkpoint_path,
+    list_checkpoints,
+    load_learner,
+    prune_checkpoints,
+    read_checkpoint,
+    save_checkpoint,
+)
+from learner.learner import Learner
+from physhsi.config import Config
+from physhsi.config.loader import build
+from physhsi.errors import DataError
+from physhsi.fragment import Fragment
+from physhsi.models import InferencePolicy
+
+OBS, AMP, ACT = 6, 4, 3
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread() -> Iterator[None]:
+    """Tiny networks gain nothing from intra-op threads, and spinning threads stall on a shared 2-core VM."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def tiny_config(**ppo: object) -> Config:
+    return build(
+        Config,
+        {
+            "ppo": {
+                "policy_hidden": [16],
+                "value_hidden": [16],
+                "batch_samples": 64,
+                "minibatch_size": 32,
+                "epochs": 2,
+                "max_policy_lag": 2,
+                **ppo,
+            },
+            "amp": {
+                "disc_hidden": [16],
+                "disc_minibatch_size": 16,
+                "demo_batch_size": 8,
+                "demo_buffer_size": 64,
+                "replay_size": 100,
+            },
+        },
+    )
+
+
+def demo_sampler(n: int, rng: np.random.Generator) -> np.ndarray:
+    return rng.normal(1.0, 0.3, size=(n, AMP)).astype(np.float32)
+
+
+def make_fragment(
+    learner: Learner,
+    seq: int,
+    seed: int,
+    version: int | None = None,
+    t: int = 8,
+    m: int = 4,
+    actor: str = "a0",
+) -> Fragment:
+    """Random-walk data acted by the learner's own current policy (the actor path)."""
+    rng = np.random.default_rng(seed)
+    policy = InferencePolicy.from_state(learner.policy_state())
+    obs = rng.normal(size=(t + 1, m, OBS)).astype(np.float32)
+    actions, logp = zip(*(policy.act(obs[i], rng=rng) for i in range(t)), strict=True)
+    u = rng.random((t, m))
+    timeouts = u < 0.1
+    return Fragment(
+        actor_id=actor,
+        incarnation="i0",
+        seq=seq,
+        policy_version=learner.version if version is None else version,
+        task="toy",
+        obs=obs,
+        amp_obs=rng.normal(size=(t, m, AMP)).astype(np.float32),
+        actions=np.stack(actions),
+        logp=np.stack(logp),
+        task_rewards=rng.normal(size=(t, m)).astype(np.float32),
+        terminations=(u > 0.9),
+        timeouts=timeouts,
+        timeout_obs=rng.normal(size=(int(timeouts.sum()), OBS)).astype(np.float32),
+        episode_returns=np.array([1.0, 3.0], np.float32),
+    )
+
+
+def new_learner(cfg: Config | None = None) -> Learner:
+    return Learner(cfg or tiny_config(), OBS, AMP, demo_sampler, action_dim=ACT)
+
+
+def train(learner: Learner, updates: int, seq0: int = 0) -> list[dict[str, float]]:
+    out = []
+    for u in range(updates):
+        for k in range(2):
+            assert learner.ingest(make_fragment(learner, seq=seq0 + 2 * u + k, seed=1000 + 2 * u + k))
+        assert learner.ready()
+        out.append(learner.update())
+    return out
+
+
+def test_update_contract_and_metrics() -> None:
+    learner = new_learner()
+    assert not learner.ready()
+    learner.ingest(make_fragment(learner, seq=0, seed=0))
+    assert not learner.ready() and learner.pending_samples == 32
+    learner.ingest(make_fragment(learner, seq=1, seed=1))
+    assert learner.ready()
+    before = learner.policy_state()
+    metrics = learner.update()
+    after = learner.policy_state()
+    assert (before.version, after.version, metrics["version"]) == (0, 1, 1.0)
+    assert not np.array_equal(before.arrays["net.0.weight"], after.arrays["net.0.weight"])
+    for key in (
+        "policy_loss",
+        "value_loss",
+        "bounds_loss",
+        "disc_loss",
+        "disc_grad_penalty",
+        "disc_demo_acc",
+        "disc_agent_acc",
+        "disc_demo_logit",
+        "disc_agent_logit",
+        "task_reward",
+        "style_reward",
+        "reward",
+        "samples_trained",
+        "episode_return",
+    ):
+        assert math.isfinite(metrics[key]), key
+    assert metrics["samples_trained"] == 64 and metrics["episode_return"] == 2.0
+    assert metrics["reward"] == pytest.approx(0.5 * metrics["task_reward"] + 0.5 * metrics["style_reward"])
+    assert len(learner.replay) == 64 and not learner.ready()
+
+
+def test_stale_duplicate_and_future_fragments_are_dropped_and_counted() -> None:
+    learner = new_learner()
+    train(learner, 3)  # version 3, seqs 0..5 used
+    assert not learner.ingest(make_fragment(learner, seq=6, seed=5, version=0))  # lag 3 > max 2
+    assert learner.counters["dropped_stale"] == 1
+    assert learner.ingest(make_fragment(learner, seq=7, seed=6, version=1))  # lag 2 is allowed
+    assert not learner.ingest(make_fragment(learner, seq=7, seed=6))  # resend of seq 7
+    assert learner.counters["dropped_duplicate"] == 1
+    assert not learner.ingest(make_fragment(learner, seq=8, seed=7, version=9))
+    assert learner.counters["dropped_future"] == 1
+    assert learner.ingest(make_fragment(learner, seq=0, seed=8, actor="a1"))  # another actor's seq space
+    assert learner.pending_samples == 64
+    assert learner.counters["samples_received"] == 6 * 32 + 5 * 32
+
+
+def test_bad_fragment_and_bad_demo_sampler_raise_data_error() -> None:
+    learner = new_learner()
+    frag = make_fragment(learner, seq=0, seed=0)
+    bad = Fragment(**{**frag.__dict__, "amp_obs": frag.amp_obs[..., :2]})
+    with pytest.raises(DataError, match="amp_obs"):
+        learner.ingest(bad)
+    broken = Learner(tiny_config(), OBS, AMP, lambda n, rng: np.zeros((n, AMP + 1)), action_dim=ACT)
+    broken.ingest(make_fragment(broken, seq=0, seed=0))
+    with pytest.raises(DataError, match="demo sampler"):
+        broken.update()
+
+
+def test_resume_from_checkpoint_is_exact(tmp_path: Path) -> None:
+    torch.manual_seed(123)
+    reference = new_learner()
+    train(reference, 3)
+    path = save_checkpoint(reference, checkpoint_path(tmp_path, 3))
+    expected = train(reference, 2, seq0=100)
+
+    resumed = load_learner(path, demo_sampler)
+    assert resumed.version == 3 and resumed.counters == read_checkpoint(path)["learner"]["counters"]
+    got = train(resumed, 2, seq0=100)
+    assert got == expected  # every metric, bitwise
+    for (name, a), b in zip(
+        reference.nets.state_dict().items(), resumed.nets.state_dict().values(), strict=True
+    ):
+        assert torch.equal(a, b), name
+    assert torch.equal(reference.replay.data, resumed.replay.data)
+    assert resumed.cfg == reference.cfg
+
+
+def test_truncated_or_foreign_checkpoint_raises_data_error(tmp_path: Path) -> None:
+    learner = new_learner()
+    train(learner, 1)
+    path = save_checkpoint(learner, tmp_path / "ckpt.pt")
+    assert not list(tmp_path.glob(".*tmp*"))  # the temp file was renamed away
+    data = path.read_bytes()
+    torn = tmp_path / "torn.pt"
+    torn.write_bytes(data[: len(data) // 2])
+    with pytest.raises(DataError, match=r"torn\.pt"):
+        load_learner(torn, demo_sampler)
+    foreign = tmp_path / "foreign.pt"
+    torch.save({"weights": torch.zeros(2)}, foreign)
+    with pytest.raises(DataError, match=r"foreign\.pt.*format"):
+        read_checkpoint(foreign)
+    with pytest.raises(DataError, match="not found"):
+        read_checkpoint(tmp_path / "missing.pt")
+    other = Learner(tiny_config(), OBS + 1, AMP, demo_sampler, action_dim=ACT)
+    with pytest.raises(DataError, match="dims"):
+        other.load_state_dict(read_checkpoint(path)["learner"])
+
+
+def test_prune_keeps_newest(tmp_path: Path) -> None:
+    learner = new_learner()
+    for update in (1, 2, 10):
+        save_checkpoint(learner, checkpoint_path(tmp_path, update))
+    assert [p.name for p in prune_checkpoints(tmp_path, keep=2)] == ["ckpt_00000001.pt"]
+    assert [p.name for p in list_checkpoints(tmp_path)] == ["ckpt_00000002.pt", "ckpt_00000010.pt"]
