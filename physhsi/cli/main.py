@@ -17,12 +17,18 @@ from physhsi.errors import PhyshsiError
 
 # name -> module; listed in `physhsi --help` in this order. Issues add their commands here.
 COMMANDS: dict[str, str] = {
-    "config": "physhsi.cli.config_cmd",
-    "doctor": "physhsi.cli.doctor",
+    "train": "physhsi.cli.train_cmd",
+    "eval": "physhsi.cli.eval_cmd",
     "render": "physhsi.cli.render_cmd",
+    "status": "physhsi.cli.status_cmd",
+    "scale": "physhsi.cli.scale_cmd",
     "motions": "physhsi.cli.motions_cmd",
     "objects": "physhsi.cli.objects_cmd",
+    "learner": "physhsi.cli.learner_cmd",
+    "actor": "physhsi.cli.actor_cmd",
     "plot": "physhsi.cli.plot_cmd",
+    "config": "physhsi.cli.config_cmd",
+    "doctor": "physhsi.cli.doctor",
 }
 
 

@@ -1,0 +1,215 @@
+"""One rollout actor process: environments + CPU policy + learner connection around the pure rollout loop.
+
+Used by the Ray actor (`actors/ray_actor.py`) and by `physhsi actor` (standalone). It registers with the
+learner (retrying with capped exponential backoff while the learner is unreachable), waits for weights,
+then loops: refresh the policy between fragments when a newer version exists, collect T x M, hand the
+fragment to the credit-limited stream (its own thread does the network write), heartbeat in the
+background and honour `paused`. A learner restart is survived: the stream reconnects and resends
+unacknowledged fragments, the heartbeat re-registers.
+"""
+
+from __future__ import annotations
+
+import logging
+import socket
+import threading
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, TypeVar
+
+import numpy as np
+
+from actors.rollout import FragmentMeta, rollout_loop
+from physhsi.config import Config
+from physhsi.fragment import Fragment
+from physhsi.models import InferencePolicy, PolicyState
+from physhsi.seeding import derive_seed
+
+if TYPE_CHECKING:
+    from learner.service.client import LearnerClient
+    from learner.service.weights import WeightSource, WeightsSnapshot
+
+log = logging.getLogger(__name__)
+R = TypeVar("R")
+
+
+@dataclass
+class WorkerOptions:
+    """Where the learner is and how to reach it."""
+
+    learner: str  # host:port of the learner's gRPC endpoint
+    token: str = ""
+    redis_url: str = ""  # weights from Redis instead of the gRPC stream
+    max_backoff_s: float = 10.0
+    max_fragments: int | None = None  # stop after this many (tests, benchmarks)
+
+
+@dataclass
+class WorkerStats:
+    """What one worker run did."""
+
+    fragments: int = 0
+    samples: int = 0
+    policy_versions: list[int] = field(default_factory=list)
+    reconnects: int = 0
+
+
+def new_incarnation() -> str:
+    """Returns a fresh incarnation id (new on every process start)."""
+    return uuid.uuid4().hex[:12]
+
+
+def retry(fn: Callable[[], R], stop: threading.Event, what: str, max_backoff_s: float) -> R | None:
+    """Calls `fn()` until it succeeds, sleeping 0.2 s, 0.4 s, ... (capped) between tries; None if stopped."""
+    delay = 0.2
+    while not stop.is_set():
+        try:
+            return fn()
+        except Exception as exc:  # unreachable learner, Redis restart, ...: retry, say so once per try
+            log.warning("%s failed (%s); retrying in %.1f s", what, exc, delay)
+            stop.wait(delay)
+            delay = min(delay * 2, max_backoff_s)
+    return None
+
+
+class _PolicyHolder:
+    """Keeps the newest policy; `get()` swaps in a newer version only between fragments."""
+
+    def __init__(self, source: WeightSource, first: WeightsSnapshot) -> None:
+        self.source = source
+        self.policy = InferencePolicy.from_state(PolicyState.from_arrays(first.arrays))
+
+    def get(self) -> InferencePolicy:
+        """Returns the newest policy (polling the weight source without waiting)."""
+        try:
+            snap = self.source.poll(self.policy.version, timeout=0.0)
+        except Exception as exc:  # weight store briefly unreachable: keep acting with what we have
+            log.warning("weight poll failed (%s); keeping version %d", exc, self.policy.version)
+            snap = None
+        if snap is not None and snap.version > self.policy.version:
+            self.policy = InferencePolicy.from_state(PolicyState.from_arrays(snap.arrays))
+        return self.policy
+
+
+def _weight_source(client: LearnerClient, opts: WorkerOptions, cfg: Config, actor_id: str) -> WeightSource:
+    if opts.redis_url:
+        from learner.service.weights_redis import RedisWeightSource, redis_client
+
+        return RedisWeightSource(redis_client(opts.redis_url), cfg.service.redis_prefix)
+    return client.weights(actor_id)
+
+
+def _heartbeat_loop(
+    client: LearnerClient,
+    actor_id: str,
+    incarnation: str,
+    num_envs: int,
+    holder: _PolicyHolder,
+    paused: threading.Event,
+    stop: threading.Event,
+    period: float,
+) -> None:
+    host = socket.gethostname()
+    while not stop.wait(period):
+        try:
+            reply = client.heartbeat(actor_id, incarnation, holder.policy.version)
+            if not reply.known:
+                client.register(actor_id, host, num_envs, incarnation)
+            if reply.paused:
+                paused.set()
+            else:
+                paused.clear()
+        except Exception as exc:  # learner restarting: the stream and the next beat will recover
+            log.debug("heartbeat failed: %s", exc)
+
+
+def run_worker(
+    cfg: Config, opts: WorkerOptions, actor_id: str, stop: threading.Event, incarnation: str | None = None
+) -> WorkerStats:
+    """Runs one actor until `stop` is set (or `opts.max_fragments`); returns what it did."""
+    import torch
+
+    from learner.service.client import LearnerClient
+    from physhsi.envs import make_vec_env, rsi_sampler
+
+    torch.set_num_threads(max(1, cfg.actors.torch_threads))
+    incarnation = incarnation or new_incarnation()
+    stats = WorkerStats()
+    seed = derive_seed(cfg.env.seed, actor_id, incarnation)
+    envs = make_vec_env(
+        cfg.task.name,
+        cfg,
+        cfg.actors.envs_per_actor,
+        seed=seed % (2**31),
+        reset_state_sampler=rsi_sampler(cfg),
+    )
+    client = LearnerClient(opts.learner, opts.token, cfg.service.max_message_bytes)
+    host = socket.gethostname()
+    reply = retry(
+        lambda: client.register(actor_id, host, envs.num_envs, incarnation),
+        stop,
+        f"register with learner {opts.learner}",
+        opts.max_backoff_s,
+    )
+    if reply is None:
+        return stats
+    source = _weight_source(client, opts, cfg, actor_id)
+    first = retry(lambda: _first_weights(source, stop), stop, "fetch first weights", opts.max_backoff_s)
+    if first is None:
+        return stats
+    holder = _PolicyHolder(source, first)
+    stream = client.fragment_stream(
+        reply.max_unacked or 1, register=(actor_id, host, envs.num_envs, incarnation)
+    )
+    paused = threading.Event()
+    beat = threading.Thread(
+        target=_heartbeat_loop,
+        args=(
+            client,
+            actor_id,
+            incarnation,
+            envs.num_envs,
+            holder,
+            paused,
+            stop,
+            cfg.actors.heartbeat_seconds,
+        ),
+        daemon=True,
+    )
+    beat.start()
+
+    def sink(fragment: Fragment) -> None:
+        while paused.is_set() and not stop.is_set():
+            stop.wait(0.2)
+        while not stop.is_set():
+            try:
+                stream.send(fragment, timeout=1.0)
+                break
+            except TimeoutError:
+                continue  # no credit yet (learner busy or reconnecting): keep waiting, nothing is lost
+        stats.fragments += 1
+        stats.samples += fragment.num_samples
+        if not stats.policy_versions or stats.policy_versions[-1] != fragment.policy_version:
+            stats.policy_versions.append(fragment.policy_version)
+
+    meta = FragmentMeta(actor_id=actor_id, incarnation=incarnation, task=cfg.task.name)
+    rng = np.random.default_rng(seed)
+    try:
+        rollout_loop(envs, holder.get, sink, cfg.ppo.horizon, meta, rng, stop.is_set, opts.max_fragments)
+        stream.flush(timeout=10.0)  # drain: what was sent is acknowledged before we go
+    finally:
+        stats.reconnects = stream.reconnects
+        stop.set()
+        stream.close()
+        source.close()
+        client.close()
+    return stats
+
+
+def _first_weights(source: WeightSource, stop: threading.Event) -> WeightsSnapshot | None:
+    while not stop.is_set():
+        snap = source.poll(-1, timeout=1.0)
+        if snap is not None:
+            return snap
+    return None

@@ -1,0 +1,275 @@
+"""The training driver behind `physhsi train`: learner service + Ray rollout actors + progress + run dir.
+
+It starts (or connects to) Ray, starts the learner service in this process (gRPC, HTTP status, training
+loop), keeps the Ray actor pool at the desired actor count (which `physhsi scale` changes live through
+the control RPC), prints a progress line, appends `metrics.csv` and writes checkpoints in the run
+directory. On Ctrl-C / SIGTERM / end of `--duration` the actors flush their in-flight fragments, the
+service writes a final checkpoint, and the driver exits cleanly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import signal
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from physhsi.config import Config, load_config, save_config
+from physhsi.errors import ConfigError
+from physhsi.run.metrics_log import MetricsLog
+
+log = logging.getLogger(__name__)
+CONFIG_FILE = "config.yaml"
+
+
+@dataclass(frozen=True)
+class TrainOptions:
+    """Command-line choices of one `physhsi train` invocation."""
+
+    duration_s: float | None = None  # None = until interrupted
+    ray_address: str | None = None  # None = start a local Ray instance
+    resume: bool = False
+    progress_every_s: float = 5.0
+    max_updates: int | None = None  # stop after this many updates (tests, demos)
+    learner: str | None = None  # attach to a running learner at HOST:PORT instead of starting one
+
+
+@dataclass
+class TrainResult:
+    """Where the run's artefacts are and how far it got."""
+
+    run_dir: Path
+    updates: int
+    samples_trained: int
+    weight_version: int
+    last_checkpoint: str | None
+    actor_failures: list[str]
+
+
+def resume_config(run_dir: str | Path, overrides: list[str]) -> Config:
+    """Returns the config saved in `run_dir/config.yaml` with `overrides` applied; ConfigError if absent."""
+    path = Path(run_dir) / CONFIG_FILE
+    if not path.is_file():
+        raise ConfigError(f"--resume {run_dir}: no {CONFIG_FILE} there (not a physhsi run directory)")
+    cfg = load_config(path, overrides)
+    return dataclasses.replace(cfg, learner=dataclasses.replace(cfg.learner, run_dir=str(run_dir)))
+
+
+def _metrics_row(status: dict[str, Any], wall_s: float, alive: int) -> dict[str, Any]:
+    samples, disc = status["samples"], status["discriminator"]
+    episodes = status.get("episodes", {})
+    return {
+        "wall_s": round(wall_s, 2),
+        "samples_received": samples["received"],
+        "samples_trained": samples["trained"],
+        "samples_per_s": samples["per_second_10s"],
+        "version": status["weight_version"],
+        "updates": status["updates"],
+        "task_reward": status["rewards"]["task_mean"],
+        "style_reward": status["rewards"]["style_mean"],
+        "disc_acc_demo": disc["demo_accuracy"],
+        "disc_acc_agent": disc["agent_accuracy"],
+        "episode_return": episodes.get("return_mean"),
+        "success_rate": episodes.get("success_rate"),
+        "actors_alive": alive,
+    }
+
+
+def _fmt(value: Any, spec: str = ".3f") -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def progress_line(row: dict[str, Any], desired: int) -> str:
+    """Returns the one-line progress summary printed while training."""
+    return (
+        f"[{row['wall_s']:7.0f}s] samples {row['samples_trained']:,} trained / {row['samples_received']:,} recv"
+        f" ({row['samples_per_s']:.0f}/s)  v{row['version']}  updates {row['updates']}"
+        f"  task {_fmt(row['task_reward'])}  style {_fmt(row['style_reward'])}"
+        f"  disc acc {_fmt(row['disc_acc_demo'], '.2f')}/{_fmt(row['disc_acc_agent'], '.2f')}"
+        f"  success {_fmt(row['success_rate'], '.2f')}  actors {row['actors_alive']}/{desired}"
+    )
+
+
+def _start_ray(address: str | None, num_actors: int) -> bool:
+    """Connects to `address` or starts a local Ray; returns True if this call started it."""
+    import ray
+
+    if ray.is_initialized():
+        return False
+    if address:
+        ray.init(address=address, log_to_driver=False)
+    else:
+        ray.init(num_cpus=max(1, num_actors), include_dashboard=False, log_to_driver=False)
+    return True
+
+
+def _build_service(cfg: Config, resume: bool) -> Any:
+    from learner.service.auth import check_bind
+    from learner.service.cores import learner_core, resolve_dims
+    from learner.service.server import LearnerService, ServiceOptions
+
+    check_bind(cfg.service.bind, cfg.service.token)
+    obs_dim, amp_dim = resolve_dims(cfg)
+    core, checkpointer = learner_core(cfg, obs_dim, amp_dim, resume)
+    return LearnerService(core, ServiceOptions.from_config(cfg, obs_dim, amp_dim), checkpointer)
+
+
+class RemoteLearner:
+    """A running learner reached over gRPC: the same `status()` / control surface as the in-process one."""
+
+    def __init__(self, address: str, token: str) -> None:
+        from learner.service.client import LearnerClient
+
+        self.grpc_address = address
+        self.client = LearnerClient(address, token)
+        self.status_port = -1
+
+    def status(self) -> dict[str, Any]:
+        """Returns the learner's status document."""
+        return self.client.status()
+
+    def set_desired_actors(self, count: int) -> None:
+        """Sets the desired actor count on the learner."""
+        self.client.control(desired_actors=count)
+
+    def training_error(self) -> BaseException | None:
+        """Returns None: a remote learner's failures show up as an unreachable status."""
+        return None
+
+    def stop(self, final_checkpoint: bool = True) -> None:
+        """Closes the connection (the learner keeps running and checkpoints by itself)."""
+        self.client.close()
+
+
+class LocalLearner:
+    """The learner service running inside the driver process."""
+
+    def __init__(self, cfg: Config, resume: bool) -> None:
+        self.service = _build_service(cfg, resume).start()
+        self.status_port = self.service.status_port
+        self.grpc_address = _advertised(cfg.service.bind, self.service.grpc_address)
+
+    def status(self) -> dict[str, Any]:
+        """Returns the learner's status document."""
+        return self.service.status()
+
+    def set_desired_actors(self, count: int) -> None:
+        """Sets the desired actor count on the learner."""
+        self.service.control.set_control(desired_actors=count)
+
+    def training_error(self) -> BaseException | None:
+        """Returns the training loop's exception, if it died."""
+        return self.service.loop.error
+
+    def stop(self, final_checkpoint: bool = True) -> None:
+        """Stops serving and writes the final checkpoint."""
+        self.service.stop(final_checkpoint=final_checkpoint)
+
+
+def _advertised(bind: str, address: str) -> str:
+    """Returns an address other Ray nodes can reach when the learner binds all interfaces."""
+    if bind not in ("0.0.0.0", "::", ""):
+        return address
+    import ray
+
+    port = address.rsplit(":", 1)[1]
+    host = ray.util.get_node_ip_address() if ray.is_initialized() else "127.0.0.1"
+    return f"{host}:{port}"
+
+
+def _install_signals(stop: threading.Event) -> None:
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+
+
+def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) -> TrainResult:
+    """Runs training until `stop`, the duration or `max_updates`; returns the run's result."""
+    from actors.pool import ActorPool
+    from actors.ray_actor import RolloutActor
+    from actors.worker import WorkerOptions
+
+    stop = stop or threading.Event()
+    _install_signals(stop)
+    run_dir = Path(cfg.learner.run_dir)
+    save_config(cfg, run_dir / CONFIG_FILE)
+    metrics = MetricsLog(run_dir)
+    started_ray = _start_ray(opts.ray_address, cfg.actors.num_actors)
+    learner: LocalLearner | RemoteLearner | None = None
+    pool: ActorPool | None = None
+    try:
+        if opts.learner:
+            learner = RemoteLearner(opts.learner, cfg.service.token)
+        else:
+            learner = LocalLearner(cfg, opts.resume)
+            status_url = f"http://{cfg.service.bind}:{learner.status_port}/"
+            print(f"learner grpc={learner.grpc_address} status={status_url}", flush=True)
+            # So `physhsi status/scale --learner $(cat RUN_DIR/learner_address)` find a run's ports.
+            (run_dir / "learner_address").write_text(learner.grpc_address + "\n")
+            (run_dir / "status_url").write_text(status_url + "\n")
+        learner.set_desired_actors(cfg.actors.num_actors)
+        worker = WorkerOptions(
+            learner=learner.grpc_address, token=cfg.service.token, redis_url=cfg.service.redis_url
+        )
+        pool = ActorPool(RolloutActor, (cfg, worker), max_restarts=cfg.actors.max_restarts)
+        _supervise(learner, pool, metrics, opts, stop)
+        status = learner.status()
+    finally:
+        if pool is not None:
+            pool.stop_all()  # actors flush: their in-flight fragments are acknowledged before they exit
+        if learner is not None:
+            if not opts.learner:
+                status = learner.status()
+            learner.stop(final_checkpoint=True)
+        if started_ray:
+            import ray
+
+            ray.shutdown()
+    return TrainResult(
+        run_dir=run_dir,
+        updates=status["updates"],
+        samples_trained=status["samples"]["trained"],
+        weight_version=status["weight_version"],
+        last_checkpoint=_newest_checkpoint(run_dir) or status["last_checkpoint"],
+        actor_failures=list(pool.failed) if pool is not None else [],
+    )
+
+
+def _newest_checkpoint(run_dir: Path) -> str | None:
+    from learner.checkpoint import list_checkpoints
+
+    found = list_checkpoints(run_dir)
+    return str(found[-1]) if found else None
+
+
+def _supervise(
+    learner: Any, pool: Any, metrics: MetricsLog, opts: TrainOptions, stop: threading.Event
+) -> None:
+    """Keeps the actor count at the desired value and reports progress until a stop condition holds."""
+    t0 = time.monotonic()
+    next_report = 0.0
+    while not stop.is_set():
+        status = learner.status()
+        desired = int(status["control"]["desired_actors"])
+        pool.poll()
+        pool.scale_to(desired)
+        wall = time.monotonic() - t0
+        if wall >= next_report:
+            row = _metrics_row(status, wall, len(pool))
+            metrics.append(row)
+            print(progress_line(row, desired), flush=True)
+            next_report = wall + opts.progress_every_s
+        error = learner.training_error()
+        if error is not None:
+            raise RuntimeError(f"training loop failed: {error!r}")
+        if opts.duration_s is not None and wall >= opts.duration_s:
+            break
+        if opts.max_updates is not None and status["updates"] >= opts.max_updates:
+            break
+        stop.wait(1.0)
+    metrics.append(_metrics_row(learner.status(), time.monotonic() - t0, len(pool)))

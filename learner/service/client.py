@@ -1,0 +1,270 @@
+"""Actor-side client of the learner: unary calls, weight subscription and the credit-enforcing fragment stream.
+
+`FragmentStream.send` never lets more than K = credit fragments be unacknowledged; it blocks (or times out)
+instead, which is how learner backpressure reaches the rollout loop. Unacknowledged fragments are resent
+after a reconnect (the learner ignores the duplicates), so a dropped connection or a learner restart loses
+nothing that the learner had not already accepted.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import queue
+import threading
+import time
+from collections import Counter, OrderedDict
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import grpc
+
+from learner.service.auth import bearer_metadata
+from learner.service.codec import encode_fragment
+from learner.service.weights import GrpcWeightSource
+from physhsi.errors import DataError, PhyshsiError
+from physhsi.fragment import Fragment
+from protos.physhsi.v1 import fragment_pb2, health_pb2, health_pb2_grpc, learner_pb2, learner_pb2_grpc
+
+log = logging.getLogger(__name__)
+FATAL_CODES = {
+    grpc.StatusCode.INVALID_ARGUMENT,
+    grpc.StatusCode.UNAUTHENTICATED,
+    grpc.StatusCode.PERMISSION_DENIED,
+    grpc.StatusCode.UNIMPLEMENTED,
+}
+MAX_EXHAUSTED_RETRIES = 8
+
+
+class LearnerRejected(PhyshsiError):
+    """The learner refused the stream for a reason a retry cannot fix; `code` is the gRPC status code."""
+
+    def __init__(self, code: grpc.StatusCode, details: str) -> None:
+        super().__init__(f"learner rejected the fragment stream ({code.name}): {details}")
+        self.code = code
+        self.details = details
+
+
+def make_channel(target: str, max_message_bytes: int = 16 * 1024 * 1024) -> grpc.Channel:
+    """Returns an insecure channel to `target` ('host:port') with matching message-size limits."""
+    return grpc.insecure_channel(
+        target,
+        options=[
+            ("grpc.max_receive_message_length", max_message_bytes),
+            ("grpc.max_send_message_length", max_message_bytes),
+        ],
+    )
+
+
+class FragmentStream:
+    """One long-lived StreamFragments call with at most `max_unacked` fragments in flight."""
+
+    def __init__(
+        self,
+        stub: learner_pb2_grpc.LearnerStub,
+        metadata: tuple[tuple[str, str], ...],
+        max_unacked: int,
+        on_connect: Callable[[], None] | None = None,
+        max_message_bytes: int = 16 * 1024 * 1024,
+    ) -> None:
+        self._stub, self._metadata = stub, metadata
+        self.max_message_bytes = int(max_message_bytes)
+        self.max_unacked = max(1, int(max_unacked))
+        self._on_connect = on_connect
+        self._cond = threading.Condition()
+        self._pending: OrderedDict[tuple[str, int], fragment_pb2.TrajectoryFragment] = OrderedDict()
+        self._outbox: queue.Queue[fragment_pb2.TrajectoryFragment | None] = queue.Queue()
+        self._credit = self.max_unacked
+        self._closing = False
+        self._call: Any = None
+        self.error: LearnerRejected | None = None
+        self.results: Counter[str] = Counter()  # AckResult name -> count
+        self.learner_version = -1
+        self.max_in_flight = 0  # the most unacknowledged fragments ever observed (<= credit)
+        self.reconnects = 0
+        self._thread = threading.Thread(target=self._run, name="fragment-stream", daemon=True)
+        self._thread.start()
+
+    @property
+    def unacked(self) -> int:
+        """Returns the number of sent, not yet acknowledged fragments."""
+        with self._cond:
+            return len(self._pending)
+
+    def send(
+        self, fragment: Fragment | fragment_pb2.TrajectoryFragment, timeout: float | None = None
+    ) -> None:
+        """Queues `fragment` for sending; blocks while `credit` fragments are unacknowledged.
+
+        Raises TimeoutError after `timeout` seconds without credit, LearnerRejected after a fatal error,
+        DataError when the encoded fragment exceeds the message size limit.
+        """
+        msg = encode_fragment(fragment) if isinstance(fragment, Fragment) else fragment
+        size = msg.ByteSize()
+        if size > self.max_message_bytes:
+            raise DataError(
+                f"fragment seq {msg.seq}: {size} bytes exceed service.max_message_bytes={self.max_message_bytes}"
+                " (send shorter fragments: lower ppo.horizon or envs per actor)"
+            )
+        deadline = None if timeout is None else time.monotonic() + timeout
+        with self._cond:
+            while self.error is None and len(self._pending) >= min(self.max_unacked, self._credit):
+                left = None if deadline is None else deadline - time.monotonic()
+                if left is not None and left <= 0:
+                    raise TimeoutError(
+                        f"no credit from the learner for {timeout} s ({len(self._pending)} unacked)"
+                    )
+                self._cond.wait(left)
+            if self.error is not None:
+                raise self.error
+            self._pending[(msg.incarnation, msg.seq)] = msg
+            self.max_in_flight = max(self.max_in_flight, len(self._pending))
+            self._outbox.put(msg)
+
+    def flush(self, timeout: float | None = None) -> bool:
+        """Waits until every sent fragment is acknowledged; returns False on timeout. Raises LearnerRejected."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        with self._cond:
+            while self._pending and self.error is None:
+                left = None if deadline is None else deadline - time.monotonic()
+                if left is not None and left <= 0:
+                    return False
+                self._cond.wait(left)
+            if self.error is not None:
+                raise self.error
+        return True
+
+    def _requests(self, outbox: queue.Queue) -> Iterator[fragment_pb2.TrajectoryFragment]:
+        while True:
+            msg = outbox.get()
+            if msg is None:
+                return
+            yield msg
+
+    def _connect(self) -> Any:
+        if self._on_connect is not None:
+            self._on_connect()
+        with self._cond:
+            self._outbox.put(None)  # ends the previous call's request iterator
+            self._outbox = queue.Queue()
+            for msg in self._pending.values():  # resend in order; the learner drops what it already has
+                self._outbox.put(msg)
+            outbox = self._outbox
+        return self._stub.StreamFragments(self._requests(outbox), metadata=self._metadata)
+
+    def _on_ack(self, ack: learner_pb2.FragmentAck) -> None:
+        with self._cond:
+            self._pending.pop((ack.incarnation, ack.seq), None)
+            self.results[learner_pb2.AckResult.Name(ack.result)] += 1
+            self.learner_version = int(ack.learner_version)
+            if ack.credit > 0:
+                self._credit = int(ack.credit)
+            self._cond.notify_all()
+
+    def _run(self) -> None:
+        backoff, exhausted = 0.05, 0
+        while True:
+            try:
+                self._call = self._connect()
+                if self._closing:
+                    self._call.cancel()
+                for ack in self._call:
+                    self._on_ack(ack)
+                    backoff, exhausted = 0.05, 0
+            except grpc.RpcError as exc:
+                code = exc.code() if hasattr(exc, "code") else grpc.StatusCode.UNKNOWN
+                exhausted += int(code == grpc.StatusCode.RESOURCE_EXHAUSTED)
+                # RESOURCE_EXHAUSTED is the rate limit (retry) unless it repeats with no progress at all
+                if (code in FATAL_CODES or exhausted > MAX_EXHAUSTED_RETRIES) and not self._closing:
+                    with self._cond:
+                        self.error = LearnerRejected(
+                            code, exc.details() if hasattr(exc, "details") else str(exc)
+                        )
+                        self._cond.notify_all()
+                    return
+            if self._closing:
+                return
+            time.sleep(backoff)  # the learner is away or throttling us: reconnect and resend
+            backoff = min(backoff * 2, 2.0)
+            self.reconnects += 1
+
+    def close(self) -> None:
+        """Ends the stream (pending fragments are abandoned)."""
+        self._closing = True
+        with self._cond:
+            self._outbox.put(None)
+            self._cond.notify_all()
+        if self._call is not None:
+            self._call.cancel()
+        self._thread.join(timeout=5.0)
+
+
+class LearnerClient:
+    """Thin typed wrapper around the Learner and Health stubs, with the bearer token attached."""
+
+    def __init__(self, target: str, token: str = "", max_message_bytes: int = 16 * 1024 * 1024) -> None:
+        self.target = target
+        self.max_message_bytes = max_message_bytes
+        self.channel = make_channel(target, max_message_bytes)
+        self.metadata = bearer_metadata(token)
+        self.stub = learner_pb2_grpc.LearnerStub(self.channel)
+        self._health = health_pb2_grpc.HealthStub(self.channel)
+
+    def register(
+        self, actor_id: str, host: str, num_envs: int, incarnation: str
+    ) -> learner_pb2.RegisterReply:
+        """Returns the learner's RegisterReply (schema version, dims, credit K, control flags)."""
+        req = learner_pb2.RegisterRequest(
+            actor_id=actor_id, host=host, num_envs=num_envs, incarnation=incarnation
+        )
+        return self.stub.Register(req, metadata=self.metadata, timeout=10.0)
+
+    def heartbeat(self, actor_id: str, incarnation: str, policy_version: int) -> learner_pb2.HeartbeatReply:
+        """Returns the HeartbeatReply (known, paused, desired_actors, weight_version)."""
+        req = learner_pb2.HeartbeatRequest(
+            actor_id=actor_id, incarnation=incarnation, policy_version=policy_version
+        )
+        return self.stub.Heartbeat(req, metadata=self.metadata, timeout=10.0)
+
+    def control(
+        self, desired_actors: int | None = None, paused: bool | None = None
+    ) -> learner_pb2.ControlReply:
+        """Sets the given control values; returns the resulting (desired_actors, paused)."""
+        req = learner_pb2.ControlRequest()
+        if desired_actors is not None:
+            req.desired_actors = desired_actors
+        if paused is not None:
+            req.paused = paused
+        return self.stub.Control(req, metadata=self.metadata, timeout=10.0)
+
+    def status(self) -> dict[str, Any]:
+        """Returns the status document (docs/status-schema.md)."""
+        reply = self.stub.GetStatus(learner_pb2.StatusRequest(), metadata=self.metadata, timeout=10.0)
+        return json.loads(reply.json)
+
+    def health(self, service: str = "") -> int:
+        """Returns the grpc.health.v1 ServingStatus of `service` ('' = the server)."""
+        reply = self._health.Check(health_pb2.HealthCheckRequest(service=service), timeout=10.0)
+        return int(reply.status)
+
+    def weights(self, actor_id: str = "", have_version: int = -1) -> GrpcWeightSource:
+        """Returns a WeightSource fed by a SubscribeWeights stream."""
+        return GrpcWeightSource(self.channel, actor_id, self.metadata, have_version)
+
+    def fragment_stream(
+        self, max_unacked: int, register: tuple[str, str, int, str] | None = None
+    ) -> FragmentStream:
+        """Returns a FragmentStream; with `register` = (actor_id, host, envs, incarnation) it re-registers on
+        every (re)connect, so a restarted learner learns about the actor before its fragments arrive."""
+        hook = (lambda: self._register_quietly(register)) if register is not None else None
+        return FragmentStream(self.stub, self.metadata, max_unacked, hook, self.max_message_bytes)
+
+    def _register_quietly(self, info: tuple[str, str, int, str]) -> None:
+        try:
+            self.register(*info)
+        except grpc.RpcError as exc:  # the stream itself will report (and retry) connection failures
+            log.debug("re-register failed: %s", exc)
+
+    def close(self) -> None:
+        """Closes the channel."""
+        self.channel.close()

@@ -1,0 +1,190 @@
+"""Control state of a run: desired actor count, collection pause and the actor registry with heartbeats.
+
+The learner process holds the authoritative copy in memory. With a Redis URL it is mirrored into Redis
+(JSON values, no pickle) so it survives a learner restart; Redis outages only mark the mirror dirty and the
+next `sync()` rewrites everything, which also repairs a Redis that restarted empty.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import redis
+
+log = logging.getLogger(__name__)
+
+REDIS_ERRORS = (redis.ConnectionError, redis.TimeoutError)
+
+
+@dataclass(frozen=True)
+class ActorRecord:
+    """One registered actor. Times are Unix seconds; `restarts` counts new incarnations of the same id."""
+
+    actor_id: str
+    host: str
+    num_envs: int
+    incarnation: str
+    registered_at: float
+    last_seen: float
+    restarts: int = 0
+    policy_version: int = -1
+
+
+class RedisControlMirror:
+    """Writes the control state to `{prefix}:control` and `{prefix}:actors` hashes; reads it back at start."""
+
+    def __init__(self, client: redis.Redis, prefix: str) -> None:
+        self.client = client
+        self.control_key = f"{prefix}:control"
+        self.actors_key = f"{prefix}:actors"
+
+    def load(self) -> tuple[dict[str, str], dict[str, ActorRecord]]:
+        """Returns (control fields, actor records) stored in Redis; raises redis errors when unreachable."""
+        control = {_s(k): _s(v) for k, v in self.client.hgetall(self.control_key).items()}  # type: ignore[union-attr]
+        actors = {}
+        for key, raw in self.client.hgetall(self.actors_key).items():  # type: ignore[union-attr]
+            try:
+                actors[_s(key)] = ActorRecord(**json.loads(raw))
+            except (TypeError, ValueError) as exc:  # a foreign or corrupt entry must not stop the learner
+                log.warning("ignoring bad actor record %r in redis: %s", key, exc)
+        return control, actors
+
+    def write_actor(self, record: ActorRecord) -> None:
+        """Stores one actor record (JSON)."""
+        self.client.hset(self.actors_key, record.actor_id, json.dumps(asdict(record)))
+
+    def write_all(self, control: dict[str, str], actors: list[ActorRecord]) -> None:
+        """Replaces both hashes atomically (MULTI/EXEC)."""
+        pipe = self.client.pipeline(transaction=True)
+        pipe.delete(self.control_key, self.actors_key)
+        pipe.hset(self.control_key, mapping=control)  # type: ignore[arg-type]
+        if actors:
+            pipe.hset(self.actors_key, mapping={a.actor_id: json.dumps(asdict(a)) for a in actors})
+        pipe.execute()
+
+    def intact(self) -> bool:
+        """Returns True when the control hash still exists (False after Redis restarted without data)."""
+        return bool(self.client.exists(self.control_key))
+
+
+def _s(value: Any) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
+class ControlState:
+    """Thread-safe registry + control flags, optionally mirrored to Redis."""
+
+    def __init__(
+        self,
+        desired_actors: int,
+        mirror: RedisControlMirror | None = None,
+        clock: Callable[[], float] = time.time,
+    ) -> None:
+        self._lock = threading.Lock()
+        self._clock = clock
+        self._mirror = mirror
+        self._dirty = mirror is not None
+        self.desired_actors = int(desired_actors)
+        self.paused = False
+        self._actors: dict[str, ActorRecord] = {}
+        if mirror is not None:
+            self._load(mirror)
+
+    def _load(self, mirror: RedisControlMirror) -> None:
+        try:
+            control, actors = mirror.load()
+        except REDIS_ERRORS as exc:
+            log.warning("redis unreachable at start; control state starts empty: %s", exc)
+            return
+        if "desired_actors" in control:
+            self.desired_actors = int(control["desired_actors"])
+            self.paused = control.get("paused", "0") == "1"
+        self._actors = actors
+
+    def register(self, actor_id: str, host: str, num_envs: int, incarnation: str) -> ActorRecord:
+        """Returns the new record of `actor_id`; a changed incarnation counts one restart."""
+        now = self._clock()
+        with self._lock:
+            old = self._actors.get(actor_id)
+            restarts = 0 if old is None else old.restarts + int(old.incarnation != incarnation)
+            rec = ActorRecord(actor_id, host, int(num_envs), incarnation, now, now, restarts)
+            self._actors[actor_id] = rec
+        self._write(lambda m: m.write_actor(rec))
+        return rec
+
+    def heartbeat(self, actor_id: str, incarnation: str, policy_version: int) -> bool:
+        """Returns False when `actor_id`/`incarnation` is not registered; else refreshes last_seen."""
+        with self._lock:
+            old = self._actors.get(actor_id)
+            if old is None or old.incarnation != incarnation:
+                return False
+            rec = replace(old, last_seen=self._clock(), policy_version=int(policy_version))
+            self._actors[actor_id] = rec
+        self._write(lambda m: m.write_actor(rec))
+        return True
+
+    def touch(self, actor_id: str) -> None:
+        """Marks `actor_id` as seen now (a fragment arrived) without a Redis write."""
+        with self._lock:
+            old = self._actors.get(actor_id)
+            if old is not None:
+                self._actors[actor_id] = replace(old, last_seen=self._clock())
+
+    def get(self, actor_id: str) -> ActorRecord | None:
+        """Returns the record of `actor_id`, or None."""
+        with self._lock:
+            return self._actors.get(actor_id)
+
+    def actors(self) -> list[ActorRecord]:
+        """Returns all records sorted by actor id."""
+        with self._lock:
+            return sorted(self._actors.values(), key=lambda r: r.actor_id)
+
+    def set_control(self, desired_actors: int | None = None, paused: bool | None = None) -> tuple[int, bool]:
+        """Updates the given flags and returns (desired_actors, paused)."""
+        with self._lock:
+            if desired_actors is not None:
+                self.desired_actors = int(desired_actors)
+            if paused is not None:
+                self.paused = bool(paused)
+            result = (self.desired_actors, self.paused)
+        self._dirty = self._mirror is not None  # flags are rewritten with the whole state below
+        self.sync()
+        return result
+
+    def _control_fields(self) -> dict[str, str]:
+        return {"desired_actors": str(self.desired_actors), "paused": "1" if self.paused else "0"}
+
+    def _write(self, op: Callable[[RedisControlMirror], None]) -> None:
+        if self._mirror is None:
+            return
+        if self._dirty:
+            self.sync()
+            return
+        try:
+            op(self._mirror)
+        except REDIS_ERRORS as exc:
+            log.warning("redis write failed (will resync): %s", exc)
+            self._dirty = True
+
+    def sync(self) -> bool:
+        """Rewrites the whole state to Redis if it is dirty or Redis lost it; returns True when in sync."""
+        if self._mirror is None:
+            return True
+        try:
+            if self._dirty or not self._mirror.intact():
+                with self._lock:
+                    fields, actors = self._control_fields(), list(self._actors.values())
+                self._mirror.write_all(fields, actors)
+                self._dirty = False
+        except REDIS_ERRORS as exc:
+            log.warning("redis sync failed: %s", exc)
+            self._dirty = True
+            return False
+        return True

@@ -1,0 +1,83 @@
+"""Building the learner core for the service: dims, the real Learner (+ checkpoints) or the transport sink.
+
+The env package owns the observation layout; the service asks it through `physhsi.envs.observation_dims`
+and the AMP demo source through `physhsi.envs.demo_sampler` when those exist, else explicit dims
+(`--obs-dim/--amp-dim` or `service.obs_dim/amp_dim`) are required.
+"""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from learner.service.sink_core import SinkCore
+from learner.service.synthetic import mlp_arrays
+from learner.service.trainer_loop import Checkpointer
+from physhsi.config import Config
+from physhsi.errors import ConfigError
+
+
+def _env_hook(name: str) -> Any:
+    try:
+        module = importlib.import_module("physhsi.envs")
+    except ImportError:
+        return None
+    return getattr(module, name, None)
+
+
+def resolve_dims(cfg: Config, obs_dim: int | None = None, amp_dim: int | None = None) -> tuple[int, int]:
+    """Returns (obs_dim, amp_dim): CLI values, else config, else `physhsi.envs.observation_dims(cfg)`."""
+    obs = obs_dim or cfg.service.obs_dim
+    amp = amp_dim or cfg.service.amp_dim
+    if obs > 0 and amp > 0:
+        return obs, amp
+    hook = _env_hook("observation_dims")
+    if hook is not None:
+        env_obs, env_amp = hook(cfg)
+        return obs or int(env_obs), amp or int(env_amp)
+    raise ConfigError(
+        "service.obs_dim/amp_dim: unknown (physhsi.envs.observation_dims is not available); "
+        "pass --obs-dim and --amp-dim or set them in the config"
+    )
+
+
+def sink_core(cfg: Config, obs_dim: int, seed: int = 0) -> SinkCore:
+    """Returns a SinkCore serving a policy-shaped MLP (cfg.ppo.policy_hidden) that never trains."""
+    arrays = mlp_arrays(np.random.default_rng(seed), obs_dim, cfg.ppo.policy_hidden, 28)
+    return SinkCore(arrays, cfg.ppo.batch_samples)
+
+
+def checkpointer_for(run_dir: str | Path, keep: int) -> Checkpointer:
+    """Returns a checkpointer writing `run_dir/checkpoints/ckpt_<update>.pt` and keeping the newest `keep`."""
+    from learner.checkpoint import checkpoint_path, prune_checkpoints, save_checkpoint
+
+    def write(core: Any, update: int) -> str:
+        path = save_checkpoint(core, checkpoint_path(run_dir, int(getattr(core, "version", update))))
+        prune_checkpoints(run_dir, keep)
+        return str(path)
+
+    return write
+
+
+def learner_core(cfg: Config, obs_dim: int, amp_dim: int, resume: bool) -> tuple[Any, Checkpointer]:
+    """Returns (Learner, checkpointer); with `resume` the newest checkpoint in cfg.learner.run_dir is loaded."""
+    from learner.checkpoint import list_checkpoints, load_learner
+    from learner.learner import Learner
+
+    make_sampler = _env_hook("demo_sampler")
+    if make_sampler is None:
+        raise ConfigError(
+            "learner core: no AMP demo source (physhsi.envs.demo_sampler is not available yet); "
+            "use --core sink to serve the transport only"
+        )
+    sampler = make_sampler(cfg)
+    run_dir = cfg.learner.run_dir
+    existing = list_checkpoints(run_dir) if resume else []
+    if existing:
+        core = load_learner(existing[-1], sampler, cfg.learner.device, cfg)
+    else:
+        core = Learner(cfg, obs_dim, amp_dim, sampler, cfg.learner.device)
+    return core, checkpointer_for(run_dir, cfg.learner.keep_checkpoints)

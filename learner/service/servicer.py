@@ -1,0 +1,134 @@
+"""The physhsi.v1.Learner gRPC servicer: moves messages between the wire and the ingest/control/weights parts.
+
+It holds no training logic. Status codes: INVALID_ARGUMENT for a bad fragment (message names the field),
+RESOURCE_EXHAUSTED when an actor exceeds its rate limit, UNAUTHENTICATED from `auth.TokenInterceptor`.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import grpc
+
+from learner.service.codec import FRAGMENT_SCHEMA_VERSION
+from learner.service.control import ControlState
+from learner.service.ingest import IngestPipeline, RateLimited
+from learner.service.weights import WeightHub
+from physhsi.errors import DataError
+from protos.physhsi.v1 import fragment_pb2, learner_pb2, learner_pb2_grpc
+
+
+@dataclass(frozen=True)
+class ServicerSettings:
+    """Values the servicer advertises to actors."""
+
+    max_unacked: int
+    obs_dim: int
+    amp_dim: int
+    action_dim: int = 28
+
+
+class LearnerServicer(learner_pb2_grpc.LearnerServicer):
+    """Implements every RPC of physhsi.v1.Learner on top of the service parts."""
+
+    def __init__(
+        self,
+        settings: ServicerSettings,
+        pipeline: IngestPipeline,
+        control: ControlState,
+        hub: WeightHub,
+        status: Callable[[], dict[str, Any]],
+    ) -> None:
+        self.settings = settings
+        self.pipeline = pipeline
+        self.control = control
+        self.hub = hub
+        self.status = status
+
+    def StreamFragments(  # gRPC method name
+        self, request_iterator: Iterator[fragment_pb2.TrajectoryFragment], context: grpc.ServicerContext
+    ) -> Iterator[learner_pb2.FragmentAck]:
+        """Yields one ack per fragment, in order; aborts the stream on a bad fragment or rate excess."""
+        for msg in request_iterator:
+            try:
+                result = self.pipeline.submit(msg, context.is_active)
+            except RateLimited as exc:
+                context.abort(grpc.StatusCode.RESOURCE_EXHAUSTED, str(exc))
+            except DataError as exc:
+                context.abort(grpc.StatusCode.INVALID_ARGUMENT, str(exc))
+            if result is None:
+                return
+            yield learner_pb2.FragmentAck(
+                actor_id=msg.actor_id,
+                incarnation=msg.incarnation,
+                seq=msg.seq,
+                result=result,  # type: ignore[arg-type]
+                credit=self.settings.max_unacked,
+                learner_version=self.hub.version,
+            )
+
+    def SubscribeWeights(  # gRPC method name
+        self, request: learner_pb2.WeightsRequest, context: grpc.ServicerContext
+    ) -> Iterator[learner_pb2.WeightsUpdate]:
+        """Yields the newest weights each time their version exceeds what this subscriber already has."""
+        have = int(request.have_version)
+        while context.is_active():
+            msg = self.hub.wait_newer(have, timeout=0.5)
+            if msg is None:
+                if self.hub.closed:
+                    return
+                continue
+            have = int(msg.version)
+            yield msg
+
+    def Register(  # gRPC method name
+        self, request: learner_pb2.RegisterRequest, context: grpc.ServicerContext
+    ) -> learner_pb2.RegisterReply:
+        """Registers (or re-registers) an actor and returns the learner's contract values."""
+        if not request.actor_id or not request.incarnation:
+            context.abort(
+                grpc.StatusCode.INVALID_ARGUMENT, "field 'actor_id'/'incarnation': must not be empty"
+            )
+        rec = self.control.register(request.actor_id, request.host, request.num_envs, request.incarnation)
+        s = self.settings
+        return learner_pb2.RegisterReply(
+            schema_version=FRAGMENT_SCHEMA_VERSION,
+            weight_version=self.hub.version,
+            max_unacked=s.max_unacked,
+            paused=self.control.paused,
+            desired_actors=self.control.desired_actors,
+            obs_dim=s.obs_dim,
+            amp_dim=s.amp_dim,
+            action_dim=s.action_dim,
+            restarts=rec.restarts,
+        )
+
+    def Heartbeat(  # gRPC method name
+        self, request: learner_pb2.HeartbeatRequest, context: grpc.ServicerContext
+    ) -> learner_pb2.HeartbeatReply:
+        """Refreshes the actor's last-seen time; `known=False` tells it to register again."""
+        known = self.control.heartbeat(request.actor_id, request.incarnation, request.policy_version)
+        return learner_pb2.HeartbeatReply(
+            known=known,
+            paused=self.control.paused,
+            desired_actors=self.control.desired_actors,
+            weight_version=self.hub.version,
+        )
+
+    def Control(  # gRPC method name
+        self, request: learner_pb2.ControlRequest, context: grpc.ServicerContext
+    ) -> learner_pb2.ControlReply:
+        """Sets the desired actor count and/or the collection pause; returns the resulting values."""
+        desired = request.desired_actors if request.HasField("desired_actors") else None
+        paused = request.paused if request.HasField("paused") else None
+        d, p = self.control.set_control(desired, paused)
+        return learner_pb2.ControlReply(desired_actors=d, paused=p)
+
+    def GetStatus(  # gRPC method name
+        self, request: learner_pb2.StatusRequest, context: grpc.ServicerContext
+    ) -> learner_pb2.StatusReply:
+        """Returns the status document as JSON (same as GET /status)."""
+        return learner_pb2.StatusReply(json=json.dumps(self.status()))

@@ -1,0 +1,248 @@
+"""Learner-side counters and sliding-window rates behind GET /status, /metrics and the GetStatus RPC.
+
+The document layout is versioned (`STATUS_SCHEMA_VERSION`) and described in docs/status-schema.md.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from learner.service.control import ControlState
+
+STATUS_SCHEMA_VERSION = 1
+_KEEP_SECONDS = 60.0
+
+
+class RateWindow:
+    """Events (time, amount) kept for 60 s; `rate(w)` is amount per second over the last `w` seconds."""
+
+    def __init__(self, clock: Callable[[], float], start: float) -> None:
+        self.clock = clock
+        self._start = start
+        self._events: deque[tuple[float, float]] = deque()
+
+    def add(self, amount: float) -> None:
+        """Records `amount` at the current time."""
+        now = self.clock()
+        self._events.append((now, float(amount)))
+        while self._events and self._events[0][0] < now - _KEEP_SECONDS:
+            self._events.popleft()
+
+    def rate(self, window: float) -> float:
+        """Returns amount/s over the last `window` s (over the elapsed time while younger than `window`)."""
+        now = self.clock()
+        span = min(window, max(now - self._start, 1e-3))
+        return sum(a for t, a in self._events if t >= now - window) / span
+
+
+@dataclass
+class ActorStats:
+    """Runtime counters of one actor id (kept in memory only)."""
+
+    window: RateWindow
+    fragments_accepted: int = 0
+    samples_accepted: int = 0
+    duplicates: int = 0
+    stale_dropped: int = 0
+    rejects: int = 0
+    rate_limited: int = 0
+    last_reject: str = ""
+    policy_version: int = -1
+
+
+@dataclass
+class Totals:
+    """Service-wide counters."""
+
+    fragments_received: int = 0
+    fragments_accepted: int = 0
+    duplicates: int = 0
+    stale_dropped: int = 0
+    rejected: int = 0
+    rate_limited: int = 0
+    core_dropped: int = 0
+    samples_received: int = 0
+    samples_accepted: int = 0
+    samples_trained: int = 0
+    updates: int = 0
+    last_update: dict[str, float] = field(default_factory=dict)
+    last_checkpoint: dict[str, Any] | None = None
+    task_reward_mean: float | None = None
+
+
+class StatusTracker:
+    """Thread-safe counters fed by the servicer and the training loop."""
+
+    def __init__(self, clock: Callable[[], float] = time.time) -> None:
+        self.clock = clock
+        self.lock = threading.Lock()
+        self.started = clock()
+        self.totals = Totals()
+        self.window = RateWindow(clock, self.started)
+        self._actors: dict[str, ActorStats] = {}
+
+    def _actor(self, actor_id: str) -> ActorStats:
+        if actor_id not in self._actors:
+            self._actors[actor_id] = ActorStats(RateWindow(self.clock, self.clock()))
+        return self._actors[actor_id]
+
+    def received(self, samples: int) -> None:
+        """Counts one incoming fragment (before validation) of `samples` transitions."""
+        with self.lock:
+            self.totals.fragments_received += 1
+            self.totals.samples_received += samples
+
+    def accepted(self, actor_id: str, samples: int, policy_version: int, task_reward_mean: float) -> None:
+        """Counts a fragment queued for training."""
+        with self.lock:
+            t, a = self.totals, self._actor(actor_id)
+            t.fragments_accepted += 1
+            t.samples_accepted += samples
+            beta = 0.05  # EMA over ~20 fragments: a cheap running mean of the goal reward
+            prev = t.task_reward_mean
+            t.task_reward_mean = (
+                task_reward_mean if prev is None else (1 - beta) * prev + beta * task_reward_mean
+            )
+            a.fragments_accepted += 1
+            a.samples_accepted += samples
+            a.policy_version = policy_version
+            a.window.add(samples)
+            self.window.add(samples)
+
+    def dropped(self, actor_id: str, kind: str, reason: str = "") -> None:
+        """Counts a fragment that was not queued; `kind` is duplicate | stale | rejected | rate_limited."""
+        with self.lock:
+            a = self._actor(actor_id)
+            if kind == "duplicate":
+                self.totals.duplicates += 1
+                a.duplicates += 1
+            elif kind == "stale":
+                self.totals.stale_dropped += 1
+                a.stale_dropped += 1
+            elif kind == "rate_limited":
+                self.totals.rate_limited += 1
+                a.rate_limited += 1
+            else:
+                self.totals.rejected += 1
+                a.rejects += 1
+                a.last_reject = reason[:200]
+
+    def core_dropped(self) -> None:
+        """Counts a fragment the core refused in `ingest` (its own lag/duplicate filter)."""
+        with self.lock:
+            self.totals.core_dropped += 1
+
+    def updated(self, metrics: dict[str, float], samples: int) -> None:
+        """Records one finished update and its metrics."""
+        with self.lock:
+            self.totals.updates += 1
+            self.totals.samples_trained += samples
+            self.totals.last_update = {k: float(v) for k, v in metrics.items()}
+
+    def checkpointed(self, path: str, update: int) -> None:
+        """Records the newest checkpoint."""
+        with self.lock:
+            self.totals.last_checkpoint = {"path": path, "time": self.clock(), "update": update}
+
+    def actor_stats(self) -> dict[str, ActorStats]:
+        """Returns a shallow copy of the per-actor stats."""
+        with self.lock:
+            return dict(self._actors)
+
+
+def _pick(metrics: dict[str, float], *keys: str) -> float | None:
+    for key in keys:
+        if key in metrics:
+            return float(metrics[key])
+    return None
+
+
+def _actor_rows(
+    tracker: StatusTracker, control: ControlState, weight_version: int, stale_after: float
+) -> list:
+    now = tracker.clock()
+    stats = tracker.actor_stats()
+    rows = []
+    for rec in control.actors():
+        st = stats.get(rec.actor_id) or ActorStats(RateWindow(tracker.clock, now))
+        version = st.policy_version if st.policy_version >= 0 else rec.policy_version
+        rows.append(
+            {
+                "id": rec.actor_id,
+                "host": rec.host,
+                "envs": rec.num_envs,
+                "incarnation": rec.incarnation,
+                "last_seen": rec.last_seen,
+                "last_seen_age_s": round(now - rec.last_seen, 3),
+                "samples_per_second": round(st.window.rate(10.0), 3),
+                "policy_version": version,
+                "policy_lag": (weight_version - version) if version >= 0 else None,
+                "fragments_accepted": st.fragments_accepted,
+                "samples_accepted": st.samples_accepted,
+                "duplicates": st.duplicates,
+                "stale_dropped": st.stale_dropped,
+                "rejects": st.rejects,
+                "rate_limited": st.rate_limited,
+                "last_reject": st.last_reject,
+                "restarts": rec.restarts,
+                "stale": now - rec.last_seen > stale_after,
+            }
+        )
+    return rows
+
+
+def build_status(
+    tracker: StatusTracker,
+    control: ControlState,
+    *,
+    weight_version: int,
+    queue_depth: int,
+    queue_capacity: int,
+    stale_after: float,
+    core_counters: dict[str, float] | None = None,
+) -> dict[str, Any]:
+    """Returns the status document (schema `STATUS_SCHEMA_VERSION`, see docs/status-schema.md)."""
+    t = tracker.totals
+    with tracker.lock:
+        last = dict(t.last_update)
+        totals = {k: v for k, v in vars(t).items() if isinstance(v, int)}
+        ckpt, task_mean = t.last_checkpoint, t.task_reward_mean
+    return {
+        "schema_version": STATUS_SCHEMA_VERSION,
+        "time": tracker.clock(),
+        "uptime_s": round(tracker.clock() - tracker.started, 3),
+        "weight_version": weight_version,
+        "samples": {
+            "received": totals["samples_received"],
+            "accepted": totals["samples_accepted"],
+            "trained": totals["samples_trained"],
+            "per_second_10s": round(tracker.window.rate(10.0), 3),
+            "per_second_60s": round(tracker.window.rate(60.0), 3),
+        },
+        "fragments": {
+            k: totals[k] for k in Totals.__dataclass_fields__ if k in totals and "samples" not in k
+        },
+        "updates": totals["updates"],
+        "losses": {k: v for k, v in last.items() if k.endswith("_loss") or k.endswith("_bce")},
+        "rewards": {
+            "task_mean": _pick(last, "task_reward", "task_reward_mean") if last else task_mean,
+            "style_mean": _pick(last, "style_reward", "style_reward_mean"),
+        },
+        "discriminator": {
+            "agent_accuracy": _pick(last, "disc_agent_acc", "disc_accuracy"),
+            "demo_accuracy": _pick(last, "disc_demo_acc"),
+            "agent_logit": _pick(last, "disc_agent_logit"),
+            "demo_logit": _pick(last, "disc_demo_logit"),
+        },
+        "queue": {"depth": queue_depth, "capacity": queue_capacity},
+        "last_checkpoint": ckpt,
+        "control": {"desired_actors": control.desired_actors, "paused": control.paused},
+        "last_update": last,
+        "core": dict(core_counters or {}),
+        "actors": _actor_rows(tracker, control, weight_version, stale_after),
+    }

@@ -1,0 +1,90 @@
+"""`physhsi learner`: run the learner service alone (gRPC + HTTP status + training loop)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import signal
+import sys
+import threading
+from types import FrameType
+
+from physhsi.cli.common import add_config_arguments, config_from_args
+from physhsi.config import Config
+
+HELP = "run the learner service (gRPC fragments/weights, HTTP /status, training loop)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Adds the config, endpoint, Redis, run-dir, token and core arguments."""
+    add_config_arguments(parser)
+    parser.add_argument("--bind", help="address to bind (default service.bind = 127.0.0.1)")
+    parser.add_argument("--grpc-port", type=int, help="gRPC port; 0 picks a free one")
+    parser.add_argument("--status-port", type=int, help="HTTP status port; 0 picks a free one, -1 disables")
+    parser.add_argument("--redis-url", help="redis://host:port/db: weights + control state in Redis")
+    parser.add_argument("--run-dir", help="where checkpoints go (default learner.run_dir)")
+    parser.add_argument(
+        "--token", help="shared secret (else $PHYSHSI_TOKEN); required for non-loopback binds"
+    )
+    parser.add_argument("--obs-dim", type=int, help="policy observation size (default from physhsi.envs)")
+    parser.add_argument(
+        "--amp-dim", type=int, help="discriminator observation size (default from physhsi.envs)"
+    )
+    parser.add_argument("--core", choices=["learner", "sink"], default="learner",
+                        help="'sink' accepts fragments without training (transport tests and benchmarks)")  # fmt: skip
+    parser.add_argument("--resume", action="store_true", help="load the newest checkpoint in the run dir")
+
+
+def _config(args: argparse.Namespace) -> Config:
+    """Returns the resolved config with the endpoint/run-dir/token arguments applied."""
+    from learner.service.auth import resolve_token
+
+    cfg = config_from_args(args)
+    s = cfg.service
+    service = dataclasses.replace(
+        s,
+        bind=args.bind or s.bind,
+        grpc_port=s.grpc_port if args.grpc_port is None else args.grpc_port,
+        status_port=s.status_port if args.status_port is None else args.status_port,
+        redis_url=s.redis_url if args.redis_url is None else args.redis_url,
+        token=resolve_token(args.token, s.token),
+    )
+    learner = dataclasses.replace(cfg.learner, run_dir=args.run_dir or cfg.learner.run_dir)
+    return dataclasses.replace(cfg, service=service, learner=learner)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Serves until SIGINT/SIGTERM (returns 0) or until the training loop fails (returns 1)."""
+    from learner.service.auth import check_bind
+    from learner.service.cores import learner_core, resolve_dims, sink_core
+    from learner.service.server import LearnerService, ServiceOptions
+
+    cfg = _config(args)
+    check_bind(cfg.service.bind, cfg.service.token)  # before building a (possibly large) core
+    obs_dim, amp_dim = resolve_dims(cfg, args.obs_dim, args.amp_dim)
+    checkpointer = None
+    if args.core == "sink":
+        core = sink_core(cfg, obs_dim)
+    else:
+        core, checkpointer = learner_core(cfg, obs_dim, amp_dim, args.resume)
+    service = LearnerService(core, ServiceOptions.from_config(cfg, obs_dim, amp_dim), checkpointer)
+    stop = threading.Event()
+
+    def _on_signal(signum: int, frame: FrameType | None) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGTERM, _on_signal)
+    signal.signal(signal.SIGINT, _on_signal)
+    service.start()
+    status = f"{cfg.service.bind}:{service.status_port}" if service.status_port >= 0 else "off"
+    print(f"learner listening grpc={service.grpc_address} status={status}", flush=True)
+    try:
+        while not stop.wait(0.5) and service.loop.alive:
+            pass
+    finally:
+        service.stop()
+    if service.loop.error is not None:
+        print(f"physhsi learner: training loop failed: {service.loop.error!r}", file=sys.stderr)
+        return 1
+    print("learner stopped", flush=True)
+    return 0

@@ -1,0 +1,88 @@
+"""`physhsi status`: print the learner's GET /status as a table (or raw JSON)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+import urllib.error
+import urllib.request
+from typing import Any
+
+from physhsi.errors import ConfigError
+
+HELP = "show the learner's status (weights, throughput, per-actor table)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Adds --learner HOST:PORT (the HTTP status address), --json, --watch, --token."""
+    parser.add_argument("--learner", default="127.0.0.1:8080", metavar="HOST:PORT", help="status endpoint")
+    parser.add_argument("--json", action="store_true", help="print the raw JSON document")
+    parser.add_argument("--watch", action="store_true", help="refresh every --interval seconds until Ctrl-C")
+    parser.add_argument("--interval", type=float, default=2.0, help="seconds between refreshes with --watch")
+    parser.add_argument("--token", help="shared secret (else $PHYSHSI_TOKEN)")
+
+
+def fetch_status(address: str, token: str = "", timeout: float = 5.0) -> dict[str, Any]:
+    """Returns the JSON document of http://`address`/status; ConfigError when unreachable or refused."""
+    req = urllib.request.Request(f"http://{address}/status")
+    if token:
+        req.add_header("Authorization", f"Bearer {token}")
+    try:
+        with urllib.request.urlopen(req, timeout=timeout) as resp:
+            return json.loads(resp.read())
+    except urllib.error.HTTPError as exc:
+        raise ConfigError(
+            f"--learner {address}: HTTP {exc.code} ({'wrong or missing --token' if exc.code == 401 else exc.reason})"
+        ) from None
+    except (urllib.error.URLError, OSError) as exc:
+        raise ConfigError(f"--learner {address}: cannot reach the status endpoint ({exc})") from None
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.3g}"
+    return str(value)
+
+
+def format_status(doc: dict[str, Any]) -> str:
+    """Returns a human-readable summary plus one table row per actor."""
+    s, f = doc["samples"], doc["fragments"]
+    lines = [
+        f"weight version {doc['weight_version']}   updates {doc['updates']}   uptime {doc['uptime_s']:.0f} s",
+        f"samples received {s['received']}  trained {s['trained']}  rate {s['per_second_10s']:.1f}/s (10 s) "
+        f"{s['per_second_60s']:.1f}/s (60 s)",
+        f"fragments accepted {f['fragments_accepted']}  duplicates {f['duplicates']}  stale {f['stale_dropped']}  "
+        f"rejected {f['rejected']}  rate-limited {f['rate_limited']}   queue {doc['queue']['depth']}/"
+        f"{doc['queue']['capacity']}",
+        "losses " + ("  ".join(f"{k}={_fmt(v)}" for k, v in doc["losses"].items()) or "-"),
+        f"task reward {_fmt(doc['rewards']['task_mean'])}  style reward {_fmt(doc['rewards']['style_mean'])}  "
+        f"disc acc {_fmt(doc['discriminator']['agent_accuracy'])}",
+        f"control desired_actors={doc['control']['desired_actors']} paused={doc['control']['paused']}",
+    ]
+    cols = ("id", "host", "envs", "incarnation", "last_seen_age_s", "samples_per_second", "policy_lag",
+            "rejects", "restarts", "stale")  # fmt: skip
+    rows = [[_fmt(a[c]) for c in cols] for a in doc["actors"]]
+    widths = [max(len(c), *(len(r[i]) for r in rows)) for i, c in enumerate(cols)]
+    lines.append("")
+    lines.append("  ".join(c.ljust(w) for c, w in zip(cols, widths, strict=True)))
+    lines += ["  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)) for r in rows]
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Prints the status once (or repeatedly with --watch); returns 0."""
+    token = args.token or os.environ.get("PHYSHSI_TOKEN", "")
+    while True:
+        doc = fetch_status(args.learner, token)
+        text = json.dumps(doc, indent=2) if args.json else format_status(doc)
+        if args.watch and sys.stdout.isatty():
+            print("\x1b[2J\x1b[H", end="")
+        print(text, flush=True)
+        if not args.watch:
+            return 0
+        time.sleep(args.interval)
