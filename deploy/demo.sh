@@ -1,9 +1,31 @@
 #!/usr/bin/env bash
-# The main job behind `make demo`. Until the training service lands this is the CLI overview plus a
-# self-check of the installation; later issues replace it with a real local training run.
+# The main job behind `make demo`: a real local training run of the sit task (learner + 2 Ray actors, the
+# built-in motion dataset), bounded in time, with the status endpoint up; then a video of the resulting
+# policy and the training curves. Override with PHYSHSI_DEMO_DURATION (e.g. 10m) and PHYSHSI_DEMO_RUN.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=.venv/bin
-"$BIN/physhsi" --help
-echo
+RUN=${PHYSHSI_DEMO_RUN:-runs/demo}
+DURATION=${PHYSHSI_DEMO_DURATION:-3m}
+
 "$BIN/physhsi" doctor
+echo
+echo "== training the sit task for $DURATION (status: http://127.0.0.1:8080/ while it runs; Ctrl-C stops cleanly)"
+"$BIN/physhsi" train --config configs/demo.yaml --run-dir "$RUN" --duration "$DURATION" --progress-every 10
+CKPT=$(ls -1 "$RUN"/checkpoints/*.pt 2>/dev/null | tail -n 1 || true)
+if [ -z "$CKPT" ]; then
+  echo "demo: no checkpoint was written (no update finished in $DURATION); try PHYSHSI_DEMO_DURATION=10m" >&2
+  exit 1
+fi
+echo
+echo "== rendering 2 episodes of the trained policy"
+"$BIN/physhsi" render --checkpoint "$CKPT" --task sit --episodes 2 --seconds 6 --width 320 --height 240 \
+  --tile --out "$RUN/sit.mp4"
+"$BIN/physhsi" plot "$RUN" --out "$RUN/curves.png"
+echo
+echo "demo finished:"
+echo "  run directory : $RUN (config.yaml, metrics.csv, checkpoints/)"
+echo "  checkpoint    : $CKPT"
+echo "  video         : $RUN/sit.mp4"
+echo "  curves        : $RUN/curves.png"
+echo "  evaluate it   : $BIN/physhsi eval --checkpoint $CKPT --task sit --trials 64"

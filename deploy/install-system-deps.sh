@@ -2,15 +2,14 @@
 # Installs the system packages the tests and the demo need, when missing:
 #   redis-server  (tests start their own on a free port)
 #   libosmesa6    (offscreen MuJoCo rendering with MUJOCO_GL=osmesa)
+#   chromium      (headless browser for the dashboard end-to-end test, tests/integration/test_dashboard.py)
 # Idempotent and quick when everything is present. Needs root (or sudo) only when something is missing.
 set -euo pipefail
 
 need=()
 command -v redis-server >/dev/null 2>&1 || need+=(redis-server)
 ldconfig -p 2>/dev/null | grep -q 'libOSMesa.so' || need+=(libosmesa6)
-if [ "${PHYSHSI_WITH_BROWSER:-0}" = "1" ]; then
-  command -v chromium >/dev/null 2>&1 || need+=(chromium)
-fi
+command -v chromium >/dev/null 2>&1 || need+=(chromium)
 
 if [ ${#need[@]} -eq 0 ]; then
   exit 0

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import os
 import signal
 import threading
 import time
@@ -103,7 +104,8 @@ def _start_ray(address: str | None, num_actors: int) -> bool:
     if address:
         ray.init(address=address, log_to_driver=False)
     else:
-        ray.init(num_cpus=max(1, num_actors), include_dashboard=False, log_to_driver=False)
+        # Logical CPUs bound how many 1-CPU actors `physhsi scale` can add on this machine.
+        ray.init(num_cpus=max(os.cpu_count() or 1, num_actors), include_dashboard=False, log_to_driver=False)
     return True
 
 

@@ -16,6 +16,7 @@ import numpy as np
 from learner.service.sink_core import SinkCore
 from learner.service.synthetic import mlp_arrays
 from learner.service.trainer_loop import Checkpointer
+from learner.service.version_mark import read_mark
 from physhsi.config import Config
 from physhsi.errors import ConfigError
 
@@ -78,6 +79,8 @@ def learner_core(cfg: Config, obs_dim: int, amp_dim: int, resume: bool) -> tuple
     existing = list_checkpoints(run_dir) if resume else []
     if existing:
         core = load_learner(existing[-1], sampler, cfg.learner.device, cfg)
+        # Continue above every version published before the restart (keeps versions monotonic).
+        core.version = max(core.version, read_mark(run_dir) + 1)
     else:
         core = Learner(cfg, obs_dim, amp_dim, sampler, cfg.learner.device)
     return core, checkpointer_for(run_dir, cfg.learner.keep_checkpoints)

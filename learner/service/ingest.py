@@ -164,8 +164,9 @@ class IngestPipeline:
                 self._seen[key].release(frag.seq)
             return None
         self.tracker.accepted(
-            frag.actor_id, frag.num_samples, frag.policy_version, float(frag.task_rewards.mean())
-        )
+            frag.actor_id, frag.num_samples, frag.policy_version, float(frag.task_rewards.mean()),
+            frag.episode_returns, frag.episode_successes,
+        )  # fmt: skip
         return learner_pb2.ACK_RESULT_ACCEPTED
 
     def _put(self, frag: Fragment, still_active: Callable[[], bool]) -> bool:

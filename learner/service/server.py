@@ -18,6 +18,7 @@ from learner.service.servicer import LearnerServicer, ServicerSettings
 from learner.service.stats import StatusTracker, build_status
 from learner.service.status_http import StatusHTTPServer
 from learner.service.trainer_loop import Checkpointer, Core, TrainingLoop, core_counters
+from learner.service.version_mark import VersionMarkSink
 from learner.service.weights import MultiSink, WeightHub, WeightSink
 from learner.service.weights_redis import RedisWeightSink, redis_client
 from physhsi.config import Config
@@ -50,6 +51,7 @@ class ServiceOptions:
     desired_actors: int = 2
     workers: int = 64
     checkpoint_every: int = 0
+    run_dir: str = ""  # '' = no version high-water mark (see version_mark.py)
 
     @classmethod
     def from_config(cls, cfg: Config, obs_dim: int, amp_dim: int, **overrides: Any) -> ServiceOptions:
@@ -73,6 +75,7 @@ class ServiceOptions:
             desired_actors=cfg.actors.num_actors,
             workers=s.grpc_workers,
             checkpoint_every=cfg.learner.checkpoint_every_updates,
+            run_dir=cfg.learner.run_dir,
         )
         return replace(base, **overrides)
 
@@ -87,9 +90,11 @@ class LearnerService:
                               f"{options.obs_dim}/{options.amp_dim})")  # fmt: skip
         self.options = o = options
         self.core = core
-        self.tracker = StatusTracker()
+        self.tracker = StatusTracker(weight_version=lambda: self.hub.version)
         self.hub = WeightHub()
         sinks: list[WeightSink] = [self.hub]
+        if o.run_dir:
+            sinks.append(VersionMarkSink(o.run_dir))
         mirror = None
         self.redis_sink: RedisWeightSink | None = None
         if o.redis_url:
@@ -119,6 +124,7 @@ class LearnerService:
     def _maintenance(self) -> None:
         """Runs about once per second on the training thread: repairs Redis after an outage or restart."""
         self.control.sync()
+        self.tracker.record_history(min_interval_s=5.0)  # keeps the charts moving while updates stall
         if self.redis_sink is not None and self.redis_sink.flush():
             self.redis_sink.ensure_present(self.hub.version, self._current_arrays)
 
@@ -186,8 +192,9 @@ class LearnerService:
         if self.options.status_port >= 0:
             try:
                 self._http = StatusHTTPServer(
-                    self.options.bind, self.options.status_port, self.status, self.healthy, self.options.token
-                ).start()
+                    self.options.bind, self.options.status_port, self.status, self.healthy,
+                    self.options.token, history=self.tracker.history,
+                ).start()  # fmt: skip
             except OSError as exc:
                 self.stop()
                 raise ConfigError(

@@ -12,9 +12,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from learner.service.control import ControlState
+import numpy as np
 
-STATUS_SCHEMA_VERSION = 1
+from learner.service.control import ControlState
+from learner.service.trends import HISTORY_POINTS, EpisodeWindow, EvalResult, HistoryRing, eval_section
+
+STATUS_SCHEMA_VERSION = 2
 _KEEP_SECONDS = 60.0
 
 
@@ -76,14 +79,27 @@ class Totals:
 
 
 class StatusTracker:
-    """Thread-safe counters fed by the servicer and the training loop."""
+    """Thread-safe counters fed by the servicer and the training loop.
 
-    def __init__(self, clock: Callable[[], float] = time.time) -> None:
+    `weight_version` returns the newest published weight version (the service passes its weight hub's);
+    history points record it.
+    """
+
+    def __init__(
+        self,
+        clock: Callable[[], float] = time.time,
+        weight_version: Callable[[], int] = lambda: -1,
+        history_size: int = HISTORY_POINTS,
+    ) -> None:
         self.clock = clock
+        self.weight_version = weight_version
         self.lock = threading.Lock()
         self.started = clock()
         self.totals = Totals()
         self.window = RateWindow(clock, self.started)
+        self.episodes = EpisodeWindow()
+        self.last_eval: EvalResult | None = None
+        self._history = HistoryRing(history_size)
         self._actors: dict[str, ActorStats] = {}
 
     def _actor(self, actor_id: str) -> ActorStats:
@@ -97,9 +113,23 @@ class StatusTracker:
             self.totals.fragments_received += 1
             self.totals.samples_received += samples
 
-    def accepted(self, actor_id: str, samples: int, policy_version: int, task_reward_mean: float) -> None:
-        """Counts a fragment queued for training."""
+    def accepted(
+        self,
+        actor_id: str,
+        samples: int,
+        policy_version: int,
+        task_reward_mean: float,
+        episode_returns: np.ndarray | None = None,
+        episode_successes: np.ndarray | None = None,
+    ) -> None:
+        """Counts a fragment queued for training, with the episodes it finished (returns/successes [E])."""
         with self.lock:
+            if episode_returns is not None or episode_successes is not None:
+                empty = np.zeros(0, np.float32)
+                self.episodes.add(
+                    empty if episode_returns is None else episode_returns,
+                    empty if episode_successes is None else episode_successes,
+                )
             t, a = self.totals, self._actor(actor_id)
             t.fragments_accepted += 1
             t.samples_accepted += samples
@@ -143,6 +173,32 @@ class StatusTracker:
             self.totals.updates += 1
             self.totals.samples_trained += samples
             self.totals.last_update = {k: float(v) for k, v in metrics.items()}
+        self.record_history(min_interval_s=1.0)
+
+    def eval_result(self, success_rate: float, trials: int) -> None:
+        """Records the latest evaluation (success rate in [0, 1] over `trials` trials) and a history point.
+
+        Raises DataError naming the argument that is out of range.
+        """
+        result = EvalResult.checked(success_rate, trials, self.clock())
+        with self.lock:
+            self.last_eval = result
+        self.record_history(min_interval_s=0.0)
+
+    def record_history(self, min_interval_s: float) -> bool:
+        """Appends a history point unless the newest is younger than `min_interval_s`; returns True if added."""
+        version = int(self.weight_version())  # outside the lock: the hub has its own
+        with self.lock:
+            now = self.clock()
+            if not self._history.due(now, min_interval_s):
+                return False
+            self._history.add(_history_point(self, now, version), now)
+        return True
+
+    def history(self) -> list[dict[str, Any]]:
+        """Returns the history points, oldest first (layout in docs/status-schema.md, GET /history)."""
+        with self.lock:
+            return self._history.points()
 
     def checkpointed(self, path: str, update: int) -> None:
         """Records the newest checkpoint."""
@@ -154,6 +210,11 @@ class StatusTracker:
         with self.lock:
             return dict(self._actors)
 
+    def actor_rates(self, window: float) -> dict[str, float]:
+        """Returns actor id -> accepted transitions/s over the last `window` seconds."""
+        with self.lock:  # the windows are appended to under this lock; iterating one unlocked can raise
+            return {key: st.window.rate(window) for key, st in self._actors.items()}
+
 
 def _pick(metrics: dict[str, float], *keys: str) -> float | None:
     for key in keys:
@@ -162,11 +223,60 @@ def _pick(metrics: dict[str, float], *keys: str) -> float | None:
     return None
 
 
+def _progress(tracker: StatusTracker) -> dict[str, Any]:
+    """Returns the learning-progress sections shared by the status document and history points.
+
+    The caller holds `tracker.lock` (the rate windows and the episode window are not locked themselves).
+    """
+    t = tracker.totals
+    last = t.last_update
+    return {
+        "per_second_10s": round(tracker.window.rate(10.0), 3),
+        "per_second_60s": round(tracker.window.rate(60.0), 3),
+        "rewards": {
+            "task_mean": _pick(last, "task_reward", "task_reward_mean") if last else t.task_reward_mean,
+            "style_mean": _pick(last, "style_reward", "style_reward_mean"),
+        },
+        "discriminator": {
+            "agent_accuracy": _pick(last, "disc_agent_acc", "disc_accuracy"),
+            "demo_accuracy": _pick(last, "disc_demo_acc"),
+            "agent_logit": _pick(last, "disc_agent_logit"),
+            "demo_logit": _pick(last, "disc_demo_logit"),
+        },
+        "episodes": tracker.episodes.section(),
+        "eval": eval_section(tracker.last_eval),
+    }
+
+
+def _history_point(tracker: StatusTracker, now: float, weight_version: int) -> dict[str, Any]:
+    """Returns one compact history point: a subset of the status document with the same field paths.
+
+    The caller holds `tracker.lock`.
+    """
+    t, p = tracker.totals, _progress(tracker)
+    disc = p["discriminator"]
+    return {
+        "time": now,
+        "weight_version": weight_version,
+        "updates": t.updates,
+        "samples": {
+            "received": t.samples_received,
+            "trained": t.samples_trained,
+            "per_second_10s": p["per_second_10s"],
+        },
+        "rewards": p["rewards"],
+        "discriminator": {"demo_accuracy": disc["demo_accuracy"], "agent_accuracy": disc["agent_accuracy"]},
+        "episodes": {"success_rate": p["episodes"]["success_rate"]},
+        "eval": {"success_rate": p["eval"]["success_rate"]},
+    }
+
+
 def _actor_rows(
     tracker: StatusTracker, control: ControlState, weight_version: int, stale_after: float
 ) -> list:
     now = tracker.clock()
     stats = tracker.actor_stats()
+    rates = tracker.actor_rates(10.0)
     rows = []
     for rec in control.actors():
         st = stats.get(rec.actor_id) or ActorStats(RateWindow(tracker.clock, now))
@@ -179,7 +289,7 @@ def _actor_rows(
                 "incarnation": rec.incarnation,
                 "last_seen": rec.last_seen,
                 "last_seen_age_s": round(now - rec.last_seen, 3),
-                "samples_per_second": round(st.window.rate(10.0), 3),
+                "samples_per_second": round(rates.get(rec.actor_id, 0.0), 3),
                 "policy_version": version,
                 "policy_lag": (weight_version - version) if version >= 0 else None,
                 "fragments_accepted": st.fragments_accepted,
@@ -211,7 +321,8 @@ def build_status(
     with tracker.lock:
         last = dict(t.last_update)
         totals = {k: v for k, v in vars(t).items() if isinstance(v, int)}
-        ckpt, task_mean = t.last_checkpoint, t.task_reward_mean
+        ckpt = t.last_checkpoint
+        progress = _progress(tracker)
     return {
         "schema_version": STATUS_SCHEMA_VERSION,
         "time": tracker.clock(),
@@ -221,24 +332,18 @@ def build_status(
             "received": totals["samples_received"],
             "accepted": totals["samples_accepted"],
             "trained": totals["samples_trained"],
-            "per_second_10s": round(tracker.window.rate(10.0), 3),
-            "per_second_60s": round(tracker.window.rate(60.0), 3),
+            "per_second_10s": progress["per_second_10s"],
+            "per_second_60s": progress["per_second_60s"],
         },
         "fragments": {
             k: totals[k] for k in Totals.__dataclass_fields__ if k in totals and "samples" not in k
         },
         "updates": totals["updates"],
         "losses": {k: v for k, v in last.items() if k.endswith("_loss") or k.endswith("_bce")},
-        "rewards": {
-            "task_mean": _pick(last, "task_reward", "task_reward_mean") if last else task_mean,
-            "style_mean": _pick(last, "style_reward", "style_reward_mean"),
-        },
-        "discriminator": {
-            "agent_accuracy": _pick(last, "disc_agent_acc", "disc_accuracy"),
-            "demo_accuracy": _pick(last, "disc_demo_acc"),
-            "agent_logit": _pick(last, "disc_agent_logit"),
-            "demo_logit": _pick(last, "disc_demo_logit"),
-        },
+        "rewards": progress["rewards"],
+        "discriminator": progress["discriminator"],
+        "episodes": progress["episodes"],
+        "eval": progress["eval"],
         "queue": {"depth": queue_depth, "capacity": queue_capacity},
         "last_checkpoint": ckpt,
         "control": {"desired_actors": control.desired_actors, "paused": control.paused},

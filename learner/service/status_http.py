@@ -1,7 +1,11 @@
-"""The learner's HTTP status endpoint: GET /status (JSON), /metrics (Prometheus text), /healthz.
+"""The learner's HTTP status endpoint: GET / (dashboard), /status (JSON), /history, /metrics, /healthz.
 
-A stdlib ThreadingHTTPServer in a daemon thread: three read-only routes do not need an ASGI stack, and it
+A stdlib ThreadingHTTPServer in a daemon thread: a few read-only routes do not need an ASGI stack, and it
 starts and stops synchronously, which keeps port-0 binding and shutdown in tests simple.
+
+`/` is a static page without data (physhsi/data/dashboard.html) and `/healthz` a liveness probe, so both
+stay open; the data routes need the bearer token when one is configured. The page sends the token it was
+opened with (`/?token=...`) as an Authorization header.
 """
 
 from __future__ import annotations
@@ -9,16 +13,40 @@ from __future__ import annotations
 import json
 import threading
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from importlib import resources
 from typing import Any
 
 from prometheus_client import CollectorRegistry, generate_latest
 from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily, Metric
 
 from learner.service.auth import token_matches
+from physhsi.errors import PhyshsiError
 
 StatusFn = Callable[[], dict[str, Any]]
 HealthFn = Callable[[], tuple[bool, str]]
+HistoryFn = Callable[[], list[dict[str, Any]]]
+DASHBOARD = "data/dashboard.html"  # inside the physhsi package (package data)
+# The page is self-contained: inline script and style, fetches only its own origin, links nowhere. The
+# no-referrer policy keeps a ?token= in the address out of any Referer header.
+_PAGE_HEADERS = {
+    "Content-Security-Policy": "default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; "
+    "connect-src 'self'; img-src 'self' data:",
+    "Referrer-Policy": "no-referrer",
+    "X-Content-Type-Options": "nosniff",
+    "Cache-Control": "no-cache",
+}
+
+
+def dashboard_html() -> bytes:
+    """Returns the dashboard page (UTF-8 HTML) from the physhsi package data."""
+    try:
+        return resources.files("physhsi").joinpath(DASHBOARD).read_bytes()
+    except OSError as exc:
+        raise PhyshsiError(
+            f"physhsi package data '{DASHBOARD}' is missing ({exc}); reinstall physhsi"
+        ) from exc
 
 
 def _gauge(name: str, doc: str, value: float | None, **labels: str) -> Metric:
@@ -55,6 +83,16 @@ def status_metrics(status: dict[str, Any]) -> Iterator[Metric]:
     yield _gauge("physhsi_style_reward_mean", "mean style reward", status["rewards"]["style_mean"])
     yield _gauge("physhsi_disc_agent_accuracy", "disc accuracy on agent samples",
                  status["discriminator"]["agent_accuracy"])  # fmt: skip
+    episodes, evaluation = status["episodes"], status["eval"]
+    yield CounterMetricFamily("physhsi_episodes_finished", "finished episodes", value=episodes["finished"])
+    yield _gauge(
+        "physhsi_episode_return_mean", "mean return of the last 200 episodes", episodes["return_mean"]
+    )
+    yield _gauge("physhsi_episode_success_rate", "success rate of the last 200 episodes",
+                 episodes["success_rate"])  # fmt: skip
+    yield _gauge(
+        "physhsi_eval_success_rate", "success rate of the latest evaluation", evaluation["success_rate"]
+    )
     yield _gauge("physhsi_actors_registered", "registered actors", len(status["actors"]))
     yield from _actor_metrics(status["actors"])
 
@@ -84,12 +122,24 @@ class _StatusCollector:
 
 
 class StatusHTTPServer:
-    """Serves the routes on (host, port) in a background thread; port 0 picks a free port."""
+    """Serves the routes on (host, port) in a background thread; port 0 picks a free port.
 
-    def __init__(self, host: str, port: int, status: StatusFn, health: HealthFn, token: str = "") -> None:
+    `history` returns the GET /history points (oldest first); without it /history is an empty list.
+    """
+
+    def __init__(
+        self,
+        host: str,
+        port: int,
+        status: StatusFn,
+        health: HealthFn,
+        token: str = "",
+        history: HistoryFn | None = None,
+    ) -> None:
         registry = CollectorRegistry(auto_describe=False)
         registry.register(_StatusCollector(status))  # type: ignore[arg-type]
-        handler = _make_handler(status, health, registry, token)
+        routes = _Routes(status, health, history or list, registry, dashboard_html())
+        handler = _make_handler(routes, token)
         self._httpd = ThreadingHTTPServer((host, port), handler)
         self._httpd.daemon_threads = True
         self._thread = threading.Thread(target=self._httpd.serve_forever, name="status-http", daemon=True)
@@ -111,32 +161,50 @@ class StatusHTTPServer:
         self._thread.join(timeout=5.0)
 
 
-def _make_handler(
-    status: StatusFn, health: HealthFn, registry: CollectorRegistry, token: str
-) -> type[BaseHTTPRequestHandler]:
+@dataclass(frozen=True)
+class _Routes:
+    """What the handler serves: data callbacks, the metrics registry and the page bytes."""
+
+    status: StatusFn
+    health: HealthFn
+    history: HistoryFn
+    registry: CollectorRegistry
+    page: bytes
+
+
+def _make_handler(routes: _Routes, token: str) -> type[BaseHTTPRequestHandler]:
     class Handler(BaseHTTPRequestHandler):
         def log_message(self, format: str, *args: Any) -> None:  # keep stderr quiet
             return
 
-        def _send(self, code: int, body: bytes, ctype: str) -> None:
+        def _send(self, code: int, body: bytes, ctype: str, headers: dict[str, str] | None = None) -> None:
             self.send_response(code)
             self.send_header("Content-Type", ctype)
             self.send_header("Content-Length", str(len(body)))
+            for key, value in (headers or {}).items():
+                self.send_header(key, value)
             self.end_headers()
             self.wfile.write(body)
 
+        def _json(self, code: int, doc: Any) -> None:
+            self._send(code, json.dumps(doc).encode(), "application/json", {"Cache-Control": "no-store"})
+
         def do_GET(self) -> None:  # http.server API
             path = self.path.split("?", 1)[0]
+            if path in ("/", "/index.html"):
+                return self._send(200, routes.page, "text/html; charset=utf-8", _PAGE_HEADERS)
             if path == "/healthz":
-                ok, detail = health()
-                body = json.dumps({"ok": ok, "detail": detail}).encode()
-                return self._send(200 if ok else 503, body, "application/json")
+                ok, detail = routes.health()
+                return self._json(200 if ok else 503, {"ok": ok, "detail": detail})
             if not token_matches(self.headers.get("Authorization"), token):
-                return self._send(401, b'{"error": "missing or wrong bearer token"}', "application/json")
+                return self._json(401, {"error": "missing or wrong bearer token"})
             if path == "/status":
-                return self._send(200, json.dumps(status()).encode(), "application/json")
+                return self._json(200, routes.status())
+            if path == "/history":
+                return self._json(200, routes.history())
             if path == "/metrics":
-                return self._send(200, generate_latest(registry), "text/plain; version=0.0.4; charset=utf-8")
-            return self._send(404, b'{"error": "not found"}', "application/json")
+                metrics = generate_latest(routes.registry)
+                return self._send(200, metrics, "text/plain; version=0.0.4; charset=utf-8")
+            return self._json(404, {"error": "not found"})
 
     return Handler

@@ -52,6 +52,18 @@ class ReferenceState:
 ResetStateSampler = Callable[[np.random.Generator], ReferenceState]
 
 
+_INSTABILITY_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
+
+
+def _instability_count(data: mujoco.MjData) -> int:
+    """Returns how many times MuJoCo has reset `data` because the simulation became unstable."""
+    return sum(int(data.warning[w].number) for w in _INSTABILITY_WARNINGS)
+
+
 @dataclass
 class _Slot:
     template: SceneTemplate
@@ -98,6 +110,7 @@ class EnvCore:
         self._slots: dict[int, _Slot] = {}
         self.slot: _Slot | None = None
         self.elapsed = 0
+        self.diverged = False
         self.obj_targets_local = np.zeros((2, 3))
         self.targets_world = np.zeros((2, 3))
         self.bbox = (np.zeros(3), np.zeros(3))
@@ -164,6 +177,7 @@ class EnvCore:
             P.park_projectiles(slot.model, slot.data, slot.template.layout)
         self.schedule = P.draw_schedule(self.perturb, self.max_steps, rng)
         self.elapsed = 0
+        self.diverged = False
         mujoco.mj_forward(slot.model, slot.data)
 
     def _set_character(self, ref: ReferenceState | None) -> None:
@@ -232,7 +246,11 @@ class EnvCore:
         self.elapsed += 1
         self._perturb()
         slot.data.ctrl[:] = ctrl
+        before = _instability_count(slot.data)
         mujoco.mj_step(slot.model, slot.data, nstep=self.substeps)
+        # MuJoCo resets the state when positions, velocities or accelerations blow up; that transition is
+        # garbage, so the episode ends as a failure rather than continuing from a teleported pose.
+        self.diverged = _instability_count(slot.data) > before or not np.isfinite(slot.data.qpos).all()
         # mj_step leaves body poses one substep stale; features need poses consistent with qpos.
         mujoco.mj_kinematics(slot.model, slot.data)
 

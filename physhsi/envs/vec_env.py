@@ -157,7 +157,7 @@ class VecEnv:
         obs = np.concatenate([state, self.task.goal(raw)], axis=1)
         reward = self.task.reward(self.prev, raw, self.dt, cfg).astype(np.float32)
         success = self.task.success(raw, cfg)
-        terminated = tasks.fallen(raw, cfg)
+        terminated = tasks.fallen(raw, cfg) | np.array([c.diverged for c in self.cores])
         if self.task.carries:
             self.lifted_ever |= ~tasks.box_low(raw, cfg)
             terminated |= tasks.box_failure(raw, cfg, self.lifted_ever)

@@ -132,3 +132,15 @@ def test_reference_state_init_and_history() -> None:
     np.testing.assert_array_equal(env.history[:, 0], 0.5)  # back-filled from the reference
     obs_default = env.reset(use_rsi=False)
     np.testing.assert_allclose(obs_default[:, F.ROOT_HEIGHT], C.ROOT_HEIGHT, atol=1e-6)
+
+
+def test_unstable_simulation_ends_the_episode_as_a_failure() -> None:
+    from physhsi.config import load_config
+    from physhsi.envs import make_vec_env
+
+    envs = make_vec_env("sit", load_config("configs/smoke.yaml"), 2, seed=0)
+    envs.reset()
+    envs.cores[0].data.qvel[:] = np.nan  # what a blown-up integration leaves behind
+    step = envs.step(np.zeros((2, 28)))
+    assert step.terminated.tolist() == [True, False]
+    assert np.isfinite(step.obs).all()  # env 0 was reset to a fresh episode

@@ -1,0 +1,36 @@
+# Sit, tuned for one hour on a 2-core CPU machine (issue 9's learning result; see docs/results.md).
+# Smaller networks than the paper's {1024, 512} so an update (PPO + discriminator) costs seconds, not
+# minutes; more envs per actor because batched stepping amortizes the per-step overhead; a distance
+# curriculum (objects 1-4 m away instead of 1-10 m) so early episodes reach the chair. Evaluation still
+# uses the paper protocol (1-10 m, held-out objects).
+name: sit_cpu
+task:
+  name: sit
+env:
+  max_object_distance: 4.0
+  rsi_prob: 0.5
+ppo:
+  policy_hidden: [512, 256]
+  value_hidden: [512, 256]
+  learning_rate: 5.0e-5
+  horizon: 32
+  minibatch_size: 2048
+  epochs: 4
+  batch_samples: 8192
+  max_policy_lag: 3
+amp:
+  disc_hidden: [256, 128]
+  demo_batch_size: 512
+  disc_minibatch_size: 2048
+  replay_size: 100000
+  demo_buffer_size: 50000
+actors:
+  num_actors: 2
+  envs_per_actor: 32
+learner:
+  run_dir: runs/sit_cpu
+  checkpoint_every_updates: 10
+  keep_checkpoints: 3
+service:
+  grpc_port: 0
+  status_port: 0
