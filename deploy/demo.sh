@@ -11,7 +11,8 @@ DURATION=${PHYSHSI_DEMO_DURATION:-3m}
 "$BIN/physhsi" doctor
 echo
 echo "== training the sit task for $DURATION (status: http://127.0.0.1:8080/ while it runs; Ctrl-C stops cleanly)"
-"$BIN/physhsi" train --config configs/demo.yaml --run-dir "$RUN" --duration "$DURATION" --progress-every 10
+"$BIN/physhsi" train --config configs/demo.yaml --run-dir "$RUN" --duration "$DURATION" --progress-every 10 \
+  --eval-every 1m --eval-trials 8
 CKPT=$(ls -1 "$RUN"/checkpoints/*.pt 2>/dev/null | tail -n 1 || true)
 if [ -z "$CKPT" ]; then
   echo "demo: no checkpoint was written (no update finished in $DURATION); try PHYSHSI_DEMO_DURATION=10m" >&2

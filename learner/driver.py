@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from learner.periodic_eval import PeriodicEval
 from physhsi.config import Config, load_config, save_config
 from physhsi.errors import ConfigError
 from physhsi.run.metrics_log import MetricsLog
@@ -37,6 +38,8 @@ class TrainOptions:
     progress_every_s: float = 5.0
     max_updates: int | None = None  # stop after this many updates (tests, demos)
     learner: str | None = None  # attach to a running learner at HOST:PORT instead of starting one
+    eval_every_s: float | None = None  # evaluate the newest checkpoint this often (paper protocol)
+    eval_trials: int = 16
 
 
 @dataclass
@@ -77,6 +80,7 @@ def _metrics_row(status: dict[str, Any], wall_s: float, alive: int) -> dict[str,
         "episode_return": episodes.get("return_mean"),
         "success_rate": episodes.get("success_rate"),
         "actors_alive": alive,
+        "eval_success": status.get("eval", {}).get("success_rate"),
     }
 
 
@@ -204,6 +208,7 @@ def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) 
     started_ray = _start_ray(opts.ray_address, cfg.actors.num_actors)
     learner: LocalLearner | RemoteLearner | None = None
     pool: ActorPool | None = None
+    evaluator: PeriodicEval | None = None
     try:
         if opts.learner:
             learner = RemoteLearner(opts.learner, cfg.service.token)
@@ -211,17 +216,26 @@ def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) 
             learner = LocalLearner(cfg, opts.resume)
             status_url = f"http://{cfg.service.bind}:{learner.status_port}/"
             print(f"learner grpc={learner.grpc_address} status={status_url}", flush=True)
-            # So `physhsi status/scale --learner $(cat RUN_DIR/learner_address)` find a run's ports.
+            # So `physhsi scale --learner $(cat RUN_DIR/learner_address)` and
+            # `physhsi status --learner $(cat RUN_DIR/status_address)` find a run's ports.
             (run_dir / "learner_address").write_text(learner.grpc_address + "\n")
             (run_dir / "status_url").write_text(status_url + "\n")
+            (run_dir / "status_address").write_text(f"{cfg.service.bind}:{learner.status_port}\n")
         learner.set_desired_actors(cfg.actors.num_actors)
         worker = WorkerOptions(
             learner=learner.grpc_address, token=cfg.service.token, redis_url=cfg.service.redis_url
         )
         pool = ActorPool(RolloutActor, (cfg, worker), max_restarts=cfg.actors.max_restarts)
+        if opts.eval_every_s and isinstance(learner, LocalLearner):
+            evaluator = PeriodicEval(
+                cfg, opts.eval_every_s, opts.eval_trials, learner.service.tracker.eval_result
+            )
+            evaluator.start()
         _supervise(learner, pool, metrics, opts, stop)
         status = learner.status()
     finally:
+        if evaluator is not None:
+            evaluator.stop()
         if pool is not None:
             pool.stop_all()  # actors flush: their in-flight fragments are acknowledged before they exit
         if learner is not None:

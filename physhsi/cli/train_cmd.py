@@ -44,6 +44,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--max-updates", type=int, help="stop after this many learner updates")
     parser.add_argument("--progress-every", type=float, default=5.0, help="seconds between progress lines")
+    parser.add_argument(
+        "--eval-every",
+        type=parse_duration,
+        help="evaluate the newest checkpoint this often, e.g. 10m (dashboard)",
+    )
+    parser.add_argument("--eval-trials", type=int, default=16, help="trials per periodic evaluation")
 
 
 def resolve(args: argparse.Namespace) -> Config:
@@ -79,6 +85,8 @@ def run(args: argparse.Namespace) -> int:
         progress_every_s=args.progress_every,
         max_updates=args.max_updates,
         learner=args.learner,
+        eval_every_s=args.eval_every,
+        eval_trials=args.eval_trials,
     )
     result = train(cfg, opts)
     print(f"run directory: {result.run_dir}")

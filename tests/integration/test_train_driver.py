@@ -10,6 +10,7 @@ import pytest
 import yaml
 
 from learner.driver import TrainOptions, resume_config, train
+from learner.periodic_eval import PeriodicEval
 from physhsi.config import load_config
 from physhsi.run.metrics_log import read_metrics
 
@@ -28,6 +29,14 @@ def test_train_writes_a_resumable_run(tmp_path: Path, capsys: pytest.CaptureFixt
     assert first.last_checkpoint is not None and Path(first.last_checkpoint).is_file()
     rows = read_metrics(tmp_path)
     assert rows["samples_trained"][-1] > 0
+
+    reports: list[tuple[float, int]] = []
+    evaluator = PeriodicEval(
+        cfg, every_s=3600, trials=2, report=lambda r, n: reports.append((r, n)), seconds=1.0
+    )
+    rate = evaluator.evaluate_once()
+    assert rate is not None and 0.0 <= rate <= 1.0 and reports == [(rate, 2)]
+    assert evaluator.evaluate_once() is None  # the same checkpoint is not evaluated twice
 
     again = resume_config(tmp_path, [])
     second = train(again, TrainOptions(max_updates=first.updates + 2, resume=True, progress_every_s=1.0))
