@@ -49,6 +49,15 @@ def _fmt(value: Any) -> str:
     return str(value)
 
 
+def _episodes_line(doc: dict[str, Any]) -> str:
+    ep, ev = doc.get("episodes") or {}, doc.get("eval") or {}
+    return (
+        f"episodes finished {_fmt(ep.get('finished'))}  return {_fmt(ep.get('return_mean'))}  "
+        f"success {_fmt(ep.get('success_rate'))}   eval success {_fmt(ev.get('success_rate'))} "
+        f"({_fmt(ev.get('trials'))} trials)"
+    )
+
+
 def format_status(doc: dict[str, Any]) -> str:
     """Returns a human-readable summary plus one table row per actor."""
     s, f = doc["samples"], doc["fragments"]
@@ -61,7 +70,9 @@ def format_status(doc: dict[str, Any]) -> str:
         f"{doc['queue']['capacity']}",
         "losses " + ("  ".join(f"{k}={_fmt(v)}" for k, v in doc["losses"].items()) or "-"),
         f"task reward {_fmt(doc['rewards']['task_mean'])}  style reward {_fmt(doc['rewards']['style_mean'])}  "
-        f"disc acc {_fmt(doc['discriminator']['agent_accuracy'])}",
+        f"disc acc demo {_fmt(doc['discriminator']['demo_accuracy'])} agent "
+        f"{_fmt(doc['discriminator']['agent_accuracy'])}",
+        _episodes_line(doc),
         f"control desired_actors={doc['control']['desired_actors']} paused={doc['control']['paused']}",
     ]
     cols = ("id", "host", "envs", "incarnation", "last_seen_age_s", "samples_per_second", "policy_lag",

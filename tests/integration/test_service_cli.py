@@ -56,6 +56,11 @@ def test_learner_command_serves_and_stops(repo_root: Path, tmp_path: Path) -> No
                 break
             time.sleep(0.05)
         assert doc["weight_version"] == 2 and doc["samples"]["accepted"] == 20 * 16
+        status_cli = subprocess.run([str(Path(sys.executable).parent / "physhsi"), "status", "--learner", http_addr,
+                                     "--token", "tok"], capture_output=True, text=True, timeout=30)  # fmt: skip
+        assert status_cli.returncode == 0, status_cli.stderr
+        assert "weight version 2" in status_cli.stdout and "episodes finished" in status_cli.stdout
+        assert any(line.startswith("a0 ") for line in status_cli.stdout.splitlines())  # the actor's row
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=30)
         assert proc.returncode == 0, err
