@@ -72,6 +72,11 @@ services:
     # (the Ray cluster launcher's host networking, or the compose-emulation test).
     command: ["ray", "start", "--head", "--port=6380", "--dashboard-host=0.0.0.0",
               "--num-cpus=${RAY_HEAD_NUM_CPUS:-2}", "--disable-usage-stats", "--block"]
+    environment:
+      # On SIGTERM `ray start --block` first drains the node for up to this many seconds (default 30,
+      # for Ray Serve), which used up all of stop_grace_period and got it SIGKILLed before Ray stopped
+      # its own processes. Nothing here needs draining: stop at once.
+      RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S: "0"
     shm_size: ${PHYSHSI_SHM_SIZE:-2gb}
     ulimits:
       nofile: 65536
@@ -115,6 +120,8 @@ services:
     profiles: [ray-workers]
     command: ["ray", "start", "--address=ray-head:6380", "--num-cpus=${RAY_WORKER_NUM_CPUS:-2}",
               "--disable-usage-stats", "--block"]
+    environment:
+      RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S: "0"  # as ray-head: no 30 s drain on stop
     depends_on:
       ray-head:
         condition: service_healthy
@@ -130,10 +137,11 @@ services:
 
   trainer:
     <<: *physhsi-image
-    # The job driver: attaches to the running learner and submits the training job (PHYSHSI_RAY_ACTORS
-    # Ray-placed actors) to the Ray head. Ray Client (ray://) because this container is not a Ray node;
-    # host:6380 would need a local raylet. Opt-in (`--profile train`) until `physhsi train --learner`
-    # lands: today `physhsi train` starts a learner of its own (docs/deploy.md, "Job driver").
+    # The job driver: attaches to the running learner (--learner) and submits the training job
+    # (PHYSHSI_RAY_ACTORS Ray-placed actors) to the Ray head. Ray Client (ray://) because this container
+    # is not a Ray node; host:6380 would need a local raylet. Opt-in (`--profile train`): the default
+    # stack's rollouts come from the `actor` containers, and `physhsi train` does not read
+    # $PHYSHSI_TOKEN yet, so it cannot authenticate to the learner (docs/deploy.md, "Job driver").
     profiles: [train]
     command: ["physhsi", "train", "--config", "/configs/${PHYSHSI_CONFIG:-compose.yaml}",
               "--ray-address", "ray://ray-head:10001", "--redis-url", "redis://redis:6379/0",

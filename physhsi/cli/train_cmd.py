@@ -67,8 +67,12 @@ def resolve(args: argparse.Namespace) -> Config:
         device=args.device or cfg.learner.device,
         run_dir=args.resume or args.run_dir or cfg.learner.run_dir,
     )
+    from learner.service.auth import resolve_token
+
     service = dataclasses.replace(
-        cfg.service, redis_url=args.redis_url if args.redis_url is not None else cfg.service.redis_url
+        cfg.service,
+        redis_url=args.redis_url if args.redis_url is not None else cfg.service.redis_url,
+        token=resolve_token(None, cfg.service.token),  # $PHYSHSI_TOKEN, as `physhsi learner`/`actor` read it
     )
     return dataclasses.replace(cfg, actors=actors, learner=learner, service=service)
 

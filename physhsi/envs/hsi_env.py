@@ -12,16 +12,15 @@ from __future__ import annotations
 from typing import Any
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 
 from physhsi.config import Config
 from physhsi.envs.core import EnvCore, ResetStateSampler
 from physhsi.envs.perturb import PerturbConfig
+from physhsi.envs.render import EnvRenderer
 from physhsi.envs.tasks import TaskSpec
 from physhsi.envs.vec_env import VecEnv
 from physhsi.humanoid import constants as C
-from physhsi.humanoid.mjcf import TRACK_CAMERA
 
 
 class HSIEnv(gym.Env):
@@ -57,8 +56,7 @@ class HSIEnv(gym.Env):
         )
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.vec.obs_dim,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (C.NUM_DOFS,), np.float32)
-        self._size = (height, width)
-        self._renderers: dict[int, mujoco.Renderer] = {}
+        self._renderer = EnvRenderer(width, height)
         self._started = False
 
     @property
@@ -104,15 +102,8 @@ class HSIEnv(gym.Env):
         core = self.core
         if core.slot is None:
             core.reset()
-        key = id(core.model)
-        if key not in self._renderers:
-            self._renderers[key] = mujoco.Renderer(core.model, *self._size)
-        renderer = self._renderers[key]
-        renderer.update_scene(core.data, camera=TRACK_CAMERA)
-        return renderer.render().copy()
+        return self._renderer.core_frame(core)
 
     def close(self) -> None:
         """Releases the offscreen renderers."""
-        for r in self._renderers.values():
-            r.close()
-        self._renderers.clear()
+        self._renderer.close()

@@ -13,6 +13,7 @@ from collections.abc import Callable, Sequence
 import mujoco
 import numpy as np
 
+from physhsi.envs.core import EnvCore
 from physhsi.envs.vec_env import VecEnv
 from physhsi.humanoid.mjcf import TRACK_CAMERA
 
@@ -31,7 +32,10 @@ class EnvRenderer:
 
     def frame(self, env: VecEnv, i: int) -> np.ndarray:
         """Returns the current RGB frame uint8 [H, W, 3] of env `i` (reset it first)."""
-        core = env.cores[i]
+        return self.core_frame(env.cores[i])
+
+    def core_frame(self, core: EnvCore) -> np.ndarray:
+        """Returns the current RGB frame uint8 [H, W, 3] of one environment core (one renderer per model)."""
         key = id(core.model)
         if key not in self._renderers:
             self._renderers[key] = mujoco.Renderer(core.model, *self.size)

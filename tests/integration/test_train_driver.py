@@ -18,14 +18,15 @@ pytestmark = [pytest.mark.ray, pytest.mark.slow]
 
 
 def test_train_writes_a_resumable_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    cfg = load_config("configs/smoke.yaml", [f"learner.run_dir={tmp_path}"])
+    cfg = load_config("configs/smoke.yaml", [f"learner.run_dir={tmp_path}", "service.token=s3cret"])
     first = train(cfg, TrainOptions(max_updates=2, progress_every_s=1.0))
     out = capsys.readouterr().out
     assert first.updates >= 2 and first.weight_version >= 2 and first.actor_failures == []
     assert "samples" in out and "disc acc" in out and "actors 1/1" in out
     saved = yaml.safe_load((tmp_path / "config.yaml").read_text())
     assert saved["ppo"]["policy_hidden"] == [32, 32]
-    assert load_config(tmp_path / "config.yaml") == cfg
+    assert saved["service"]["token"] == ""  # the secret never lands in the run directory
+    assert load_config(tmp_path / "config.yaml", ["service.token=s3cret"]) == cfg
     assert first.last_checkpoint is not None and Path(first.last_checkpoint).is_file()
     rows = read_metrics(tmp_path)
     assert rows["samples_trained"][-1] > 0
@@ -38,7 +39,7 @@ def test_train_writes_a_resumable_run(tmp_path: Path, capsys: pytest.CaptureFixt
     assert rate is not None and 0.0 <= rate <= 1.0 and reports == [(rate, 2)]
     assert evaluator.evaluate_once() is None  # the same checkpoint is not evaluated twice
 
-    again = resume_config(tmp_path, [])
+    again = resume_config(tmp_path, ["service.token=s3cret"])
     second = train(again, TrainOptions(max_updates=first.updates + 2, resume=True, progress_every_s=1.0))
     assert second.weight_version > first.weight_version  # continued from the checkpoint, versions monotonic
     assert second.updates >= first.updates + 2
