@@ -200,6 +200,9 @@ def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) 
     from actors.ray_actor import RolloutActor
     from actors.worker import WorkerOptions
 
+    from physhsi.envs import get_task
+
+    get_task(cfg.task.name)  # an unknown task fails here, before Ray and the service start
     stop = stop or threading.Event()
     _install_signals(stop)
     run_dir = Path(cfg.learner.run_dir)

@@ -40,6 +40,10 @@ Policy = Callable[[np.ndarray], np.ndarray]  # obs [M, Do] float32 -> actions [M
 PERTURB_KINDS = ("none", "projectiles", "object_moved")
 PAPER_PROJECTILES = 20  # Table 2: 20 projectiles of 1.2 kg at random times of the trial
 PAPER_PROJECTILE_MASS = 1.2
+PAPER_MIN_DISTANCE, PAPER_MAX_DISTANCE = 1.0, 10.0  # m, character to object at the start of a trial
+PAPER_OBJECT_SCALE = (0.8, 1.2)
+PAPER_BOX_SCALE = (0.5, 1.5)
+PAPER_BOX = (0.50, 0.35, 0.30)  # m
 
 
 @dataclass(frozen=True)
@@ -80,11 +84,21 @@ def perturb_config(kind: str) -> PerturbConfig:
 
 
 def eval_config(cfg: Config, task: str, seconds: float = M.TIME_LIMIT_S) -> Config:
-    """Returns `cfg` set up for evaluation: task `task`, episode `seconds` long, no reference-state init."""
+    """Returns `cfg` set up for the paper's protocol (section 7.1) whatever the training config said:
+    task `task`, episodes `seconds` long, no reference-state init, the character 1-10 m from the object,
+    objects scaled 0.8-1.2, the 50 x 35 x 30 cm box scaled 0.5-1.5."""
     return replace(
         cfg,
-        env=replace(cfg.env, rsi_prob=0.0),
+        env=replace(
+            cfg.env,
+            rsi_prob=0.0,
+            min_object_distance=PAPER_MIN_DISTANCE,
+            max_object_distance=PAPER_MAX_DISTANCE,
+        ),
         task=replace(cfg.task, name=task, episode_seconds=float(seconds)),
+        scene=replace(
+            cfg.scene, object_scale=PAPER_OBJECT_SCALE, box_scale=PAPER_BOX_SCALE, box_size=PAPER_BOX
+        ),
     )
 
 

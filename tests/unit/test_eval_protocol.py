@@ -96,3 +96,13 @@ def test_policy_extraction_errors_name_the_field(learner_ckpt: tuple[Learner, Pa
         policy_state_from_payload({"learner": {**payload["learner"], "nets": nets}}, "x.pt")
     with pytest.raises(DataError, match="not found"):
         load_policy(tmp_path / "absent.pt")
+
+
+def test_eval_config_restores_the_paper_protocol_after_a_training_curriculum() -> None:
+    trained = load_config(
+        None, ["env.max_object_distance=4.0", "scene.object_scale=[1.0, 1.0]", "scene.box_scale=[1.0, 1.0]"]
+    )
+    cfg = runner.eval_config(trained, "carry")
+    assert (cfg.env.min_object_distance, cfg.env.max_object_distance) == (1.0, 10.0)
+    assert cfg.scene.object_scale == (0.8, 1.2) and cfg.scene.box_scale == (0.5, 1.5)
+    assert cfg.scene.box_size == (0.50, 0.35, 0.30)
