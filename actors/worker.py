@@ -27,8 +27,9 @@ from physhsi.models import InferencePolicy, PolicyState
 from physhsi.seeding import derive_seed
 
 if TYPE_CHECKING:
-    from learner.service.client import LearnerClient
+    from learner.service.client import FragmentStream, LearnerClient
     from learner.service.weights import WeightSource, WeightsSnapshot
+    from physhsi.envs.vec_env import VecEnv
 
 log = logging.getLogger(__name__)
 R = TypeVar("R")
@@ -124,60 +125,10 @@ def _heartbeat_loop(
             log.debug("heartbeat failed: %s", exc)
 
 
-def run_worker(
-    cfg: Config, opts: WorkerOptions, actor_id: str, stop: threading.Event, incarnation: str | None = None
-) -> WorkerStats:
-    """Runs one actor until `stop` is set (or `opts.max_fragments`); returns what it did."""
-    import torch
-
-    from learner.service.client import LearnerClient
-    from physhsi.envs import make_vec_env, rsi_sampler
-
-    torch.set_num_threads(max(1, cfg.actors.torch_threads))
-    incarnation = incarnation or new_incarnation()
-    stats = WorkerStats()
-    seed = derive_seed(cfg.env.seed, actor_id, incarnation)
-    envs = make_vec_env(
-        cfg.task.name,
-        cfg,
-        cfg.actors.envs_per_actor,
-        seed=seed % (2**31),
-        reset_state_sampler=rsi_sampler(cfg),
-    )
-    client = LearnerClient(opts.learner, opts.token, cfg.service.max_message_bytes)
-    host = socket.gethostname()
-    reply = retry(
-        lambda: client.register(actor_id, host, envs.num_envs, incarnation),
-        stop,
-        f"register with learner {opts.learner}",
-        opts.max_backoff_s,
-    )
-    if reply is None:
-        return stats
-    source = _weight_source(client, opts, cfg, actor_id)
-    first = retry(lambda: _first_weights(source, stop), stop, "fetch first weights", opts.max_backoff_s)
-    if first is None:
-        return stats
-    holder = _PolicyHolder(source, first)
-    stream = client.fragment_stream(
-        reply.max_unacked or 1, register=(actor_id, host, envs.num_envs, incarnation)
-    )
-    paused = threading.Event()
-    beat = threading.Thread(
-        target=_heartbeat_loop,
-        args=(
-            client,
-            actor_id,
-            incarnation,
-            envs.num_envs,
-            holder,
-            paused,
-            stop,
-            cfg.actors.heartbeat_seconds,
-        ),
-        daemon=True,
-    )
-    beat.start()
+def _make_sink(
+    stream: FragmentStream, paused: threading.Event, stop: threading.Event, stats: WorkerStats
+) -> Callable[[Fragment], None]:
+    """Returns the rollout sink: waits while paused, then hands the fragment to the credit-limited stream."""
 
     def sink(fragment: Fragment) -> None:
         while paused.is_set() and not stop.is_set():
@@ -185,17 +136,72 @@ def run_worker(
         while not stop.is_set():
             try:
                 stream.send(fragment, timeout=1.0)
-                break
             except TimeoutError:
                 continue  # no credit yet (learner busy or reconnecting): keep waiting, nothing is lost
-        stats.fragments += 1
-        stats.samples += fragment.num_samples
-        if not stats.policy_versions or stats.policy_versions[-1] != fragment.policy_version:
-            stats.policy_versions.append(fragment.policy_version)
+            stats.fragments += 1
+            stats.samples += fragment.num_samples
+            if not stats.policy_versions or stats.policy_versions[-1] != fragment.policy_version:
+                stats.policy_versions.append(fragment.policy_version)
+            return
 
+    return sink
+
+
+def _make_envs(cfg: Config, seed: int) -> VecEnv:
+    from physhsi.envs import make_vec_env, rsi_sampler
+
+    return make_vec_env(
+        cfg.task.name,
+        cfg,
+        cfg.actors.envs_per_actor,
+        seed=seed % (2**31),
+        reset_state_sampler=rsi_sampler(cfg),
+    )
+
+
+def run_worker(
+    cfg: Config, opts: WorkerOptions, actor_id: str, stop: threading.Event, incarnation: str | None = None
+) -> WorkerStats:
+    """Runs one actor until `stop` is set (or `opts.max_fragments`); returns what it did."""
+    import torch
+
+    from learner.service.client import LearnerClient
+
+    torch.set_num_threads(max(1, cfg.actors.torch_threads))
+    incarnation = incarnation or new_incarnation()
+    stats = WorkerStats()
+    seed = derive_seed(cfg.env.seed, actor_id, incarnation)
+    envs = _make_envs(cfg, seed)
+    client = LearnerClient(opts.learner, opts.token, cfg.service.max_message_bytes)
+    host = socket.gethostname()
+    identity = (actor_id, host, envs.num_envs, incarnation)
+    reply = retry(
+        lambda: client.register(*identity), stop, f"register with learner {opts.learner}", opts.max_backoff_s
+    )
+    source = _weight_source(client, opts, cfg, actor_id)
+    first = retry(lambda: _first_weights(source, stop), stop, "fetch first weights", opts.max_backoff_s)
+    if reply is None or first is None:  # stopped before the learner answered
+        source.close()
+        client.close()
+        return stats
+    holder = _PolicyHolder(source, first)
+    stream = client.fragment_stream(reply.max_unacked or 1, register=identity)
+    paused = threading.Event()
+    beat_args = (
+        client,
+        actor_id,
+        incarnation,
+        envs.num_envs,
+        holder,
+        paused,
+        stop,
+        cfg.actors.heartbeat_seconds,
+    )
+    threading.Thread(target=_heartbeat_loop, args=beat_args, daemon=True).start()
     meta = FragmentMeta(actor_id=actor_id, incarnation=incarnation, task=cfg.task.name)
     rng = np.random.default_rng(seed)
     try:
+        sink = _make_sink(stream, paused, stop, stats)
         rollout_loop(envs, holder.get, sink, cfg.ppo.horizon, meta, rng, stop.is_set, opts.max_fragments)
         stream.flush(timeout=10.0)  # drain: what was sent is acknowledged before we go
     finally:

@@ -194,12 +194,28 @@ def _install_signals(stop: threading.Event) -> None:
         signal.signal(sig, lambda *_: stop.set())
 
 
+def _start_learner(cfg: Config, opts: TrainOptions, run_dir: Path) -> LocalLearner | RemoteLearner:
+    """Returns the attached remote learner (`opts.learner`) or a started in-process one.
+
+    The in-process learner's addresses go into the run dir, so `physhsi scale --learner $(cat
+    RUN_DIR/learner_address)` and `physhsi status --learner $(cat RUN_DIR/status_address)` find them.
+    """
+    if opts.learner:
+        return RemoteLearner(opts.learner, cfg.service.token)
+    learner = LocalLearner(cfg, opts.resume)
+    status_url = f"http://{cfg.service.bind}:{learner.status_port}/"
+    print(f"learner grpc={learner.grpc_address} status={status_url}", flush=True)
+    (run_dir / "learner_address").write_text(learner.grpc_address + "\n")
+    (run_dir / "status_url").write_text(status_url + "\n")
+    (run_dir / "status_address").write_text(f"{cfg.service.bind}:{learner.status_port}\n")
+    return learner
+
+
 def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) -> TrainResult:
     """Runs training until `stop`, the duration or `max_updates`; returns the run's result."""
     from actors.pool import ActorPool
     from actors.ray_actor import RolloutActor
     from actors.worker import WorkerOptions
-
     from physhsi.envs import get_task
 
     get_task(cfg.task.name)  # an unknown task fails here, before Ray and the service start
@@ -216,27 +232,15 @@ def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) 
     pool: ActorPool | None = None
     evaluator: PeriodicEval | None = None
     try:
-        if opts.learner:
-            learner = RemoteLearner(opts.learner, cfg.service.token)
-        else:
-            learner = LocalLearner(cfg, opts.resume)
-            status_url = f"http://{cfg.service.bind}:{learner.status_port}/"
-            print(f"learner grpc={learner.grpc_address} status={status_url}", flush=True)
-            # So `physhsi scale --learner $(cat RUN_DIR/learner_address)` and
-            # `physhsi status --learner $(cat RUN_DIR/status_address)` find a run's ports.
-            (run_dir / "learner_address").write_text(learner.grpc_address + "\n")
-            (run_dir / "status_url").write_text(status_url + "\n")
-            (run_dir / "status_address").write_text(f"{cfg.service.bind}:{learner.status_port}\n")
+        learner = _start_learner(cfg, opts, run_dir)
         learner.set_desired_actors(cfg.actors.num_actors)
         worker = WorkerOptions(
             learner=learner.grpc_address, token=cfg.service.token, redis_url=cfg.service.redis_url
         )
         pool = ActorPool(RolloutActor, (cfg, worker), max_restarts=cfg.actors.max_restarts)
         if opts.eval_every_s and isinstance(learner, LocalLearner):
-            evaluator = PeriodicEval(
-                cfg, opts.eval_every_s, opts.eval_trials, learner.service.tracker.eval_result
-            )
-            evaluator.start()
+            report = learner.service.tracker.eval_result
+            evaluator = PeriodicEval(cfg, opts.eval_every_s, opts.eval_trials, report).start()
         _supervise(learner, pool, metrics, opts, stop)
         status = learner.status()
     finally:
