@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup system-deps test pytest lint format demo bench clean
+.PHONY: setup system-deps test pytest lint format demo bench bench-rllib clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -39,5 +39,19 @@ demo: setup system-deps
 bench: setup
 	MUJOCO_GL=$${MUJOCO_GL:-osmesa} bash bench/run_all.sh
 
+## RLlib comparison: a separate venv, because ray[rllib] 2.58 pins gymnasium 1.2.2 (ours: 1.3.0). physhsi goes in
+## with --no-deps plus only what its envs import; rebuilt only when pyproject.toml changes.
+RLLIB_VENV := .venv-rllib
+RLLIB_STAMP := $(RLLIB_VENV)/.installed
+
+$(RLLIB_STAMP): pyproject.toml
+	@test -x $(RLLIB_VENV)/bin/python || $(PYTHON) -m venv $(RLLIB_VENV)
+	set -o pipefail; $(RLLIB_VENV)/bin/pip install --quiet --disable-pip-version-check 'ray[rllib]==2.58.0' torch==2.13.0 mujoco==3.14.0 trimesh==5.1.0 numpy==2.4.6 scipy==1.17.1 PyYAML==6.0.4 2>&1 | { grep -v 'is ignored: it is neither' || true; }
+	set -o pipefail; $(RLLIB_VENV)/bin/pip install --quiet --disable-pip-version-check --no-deps -e . --config-settings editable_mode=compat 2>&1 | { grep -v 'is ignored: it is neither' || true; }
+	@touch $(RLLIB_STAMP)
+
+bench-rllib: setup $(RLLIB_STAMP)
+	MUJOCO_GL=$${MUJOCO_GL:-osmesa} $(BIN)/python bench/rllib_compare.py $(BENCH_ARGS)
+
 clean:
-	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(RLLIB_VENV) .pytest_cache .mypy_cache .ruff_cache

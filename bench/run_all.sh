@@ -4,6 +4,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 shopt -s nullglob
 for script in bench/*.py; do
+  # Needs its own venv (.venv-rllib) and several minutes: `make bench-rllib` runs it.
+  [[ "$script" == bench/rllib_compare.py ]] && continue
   echo "== $script"
   .venv/bin/python "$script" --quick
 done

@@ -61,5 +61,6 @@ def mlp_arrays(
         arrays[f"net.{2 * i}.bias"] = np.zeros(b, np.float32)
     arrays["obs_norm.mean"] = np.zeros(obs_dim, np.float32)
     arrays["obs_norm.var"] = np.ones(obs_dim, np.float32)
+    arrays["obs_norm.count"] = np.zeros((), np.float64)  # every PolicyNet buffer, so actors can load it
     arrays["log_std"] = np.full(out_dim, -2.9, np.float32)
     return arrays
