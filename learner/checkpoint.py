@@ -17,7 +17,7 @@ import yaml
 
 from learner.learner import DemoSampler, Learner
 from physhsi.config import Config, dump_config
-from physhsi.config.loader import build
+from physhsi.config.loader import build, without_secrets
 from physhsi.errors import ConfigError, DataError
 
 FORMAT = "physhsi-learner-checkpoint-v1"
@@ -28,7 +28,8 @@ def save_checkpoint(learner: Learner, path: str | Path) -> Path:
     """Writes `learner`'s full state and resolved config to `path` atomically; returns the path."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    payload = {"format": FORMAT, "config_yaml": dump_config(learner.cfg), "learner": learner.state_dict()}
+    config_yaml = dump_config(without_secrets(learner.cfg))  # a checkpoint may be shared; the token may not
+    payload = {"format": FORMAT, "config_yaml": config_yaml, "learner": learner.state_dict()}
     tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
     try:
         with open(tmp, "wb") as fh:

@@ -222,10 +222,7 @@ def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) 
     stop = stop or threading.Event()
     _install_signals(stop)
     run_dir = Path(cfg.learner.run_dir)
-    # The shared token is a secret: it comes from $PHYSHSI_TOKEN on resume, never from the run dir.
-    save_config(
-        dataclasses.replace(cfg, service=dataclasses.replace(cfg.service, token="")), run_dir / CONFIG_FILE
-    )
+    save_config(cfg, run_dir / CONFIG_FILE)  # without the token: it comes from $PHYSHSI_TOKEN on resume
     metrics = MetricsLog(run_dir)
     started_ray = _start_ray(opts.ray_address, cfg.actors.num_actors)
     learner: LocalLearner | RemoteLearner | None = None

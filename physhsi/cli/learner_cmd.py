@@ -7,10 +7,11 @@ import dataclasses
 import signal
 import sys
 import threading
+from pathlib import Path
 from types import FrameType
 
 from physhsi.cli.common import add_config_arguments, config_from_args
-from physhsi.config import Config
+from physhsi.config import Config, save_config
 
 HELP = "run the learner service (gRPC fragments/weights, HTTP /status, training loop)"
 
@@ -68,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         core, checkpointer = learner_core(cfg, obs_dim, amp_dim, args.resume)
     service = LearnerService(core, ServiceOptions.from_config(cfg, obs_dim, amp_dim), checkpointer)
+    save_config(cfg, Path(cfg.learner.run_dir) / "config.yaml")  # the resolved config beside the checkpoints
     stop = threading.Event()
 
     def _on_signal(signum: int, frame: FrameType | None) -> None:

@@ -191,11 +191,16 @@ def dump_config(cfg: Config) -> str:
     return yaml.safe_dump(to_dict(cfg), sort_keys=False, default_flow_style=False)
 
 
+def without_secrets(cfg: Config) -> Config:
+    """Returns `cfg` with the shared service token blanked (it comes from $PHYSHSI_TOKEN, never from files)."""
+    return dataclasses.replace(cfg, service=dataclasses.replace(cfg.service, token=""))
+
+
 def save_config(cfg: Config, path: str | Path) -> Path:
-    """Writes the resolved config YAML to `path` (atomically) and returns the path."""
+    """Writes the resolved config YAML, without secrets, to `path` (atomically) and returns the path."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = target.with_suffix(target.suffix + ".tmp")
-    tmp.write_text(dump_config(cfg))
+    tmp.write_text(dump_config(without_secrets(cfg)))
     tmp.replace(target)
     return target

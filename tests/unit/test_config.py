@@ -117,3 +117,10 @@ def test_all_shipped_configs_load(repo_root: Path) -> None:
 def test_build_rejects_non_mapping_section() -> None:
     with pytest.raises(ConfigError, match="env: expected a mapping"):
         build(Config, {"env": [1, 2]})
+
+
+def test_saved_config_never_holds_the_token(tmp_path: Path) -> None:
+    cfg = load_config(overrides=["service.token=s3cret"])
+    path = save_config(cfg, tmp_path / "config.yaml")
+    assert "s3cret" not in path.read_text()
+    assert load_config(path).service.token == ""

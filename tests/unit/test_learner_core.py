@@ -220,3 +220,18 @@ def test_prune_keeps_newest(tmp_path: Path) -> None:
         save_checkpoint(learner, checkpoint_path(tmp_path, update))
     assert [p.name for p in prune_checkpoints(tmp_path, keep=2)] == ["ckpt_00000001.pt"]
     assert [p.name for p in list_checkpoints(tmp_path)] == ["ckpt_00000002.pt", "ckpt_00000010.pt"]
+
+
+def test_checkpoint_never_stores_the_shared_token(tmp_path: Path) -> None:
+    import dataclasses
+
+    import torch
+
+    from learner.checkpoint import save_checkpoint
+
+    base = tiny_config()
+    cfg = dataclasses.replace(base, service=dataclasses.replace(base.service, token="s3cret"))
+    path = save_checkpoint(new_learner(cfg), tmp_path / "c.pt")
+    payload = torch.load(path, weights_only=True)
+    assert "s3cret" not in payload["config_yaml"]
+    assert b"s3cret" not in path.read_bytes()
