@@ -4,11 +4,9 @@ toward the demo distribution (style-only AMP on a one-step toy)."""
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterator
 
 import numpy as np
 import pytest
-import torch
 
 from learner.learner import Learner
 from physhsi.config import Config
@@ -19,13 +17,7 @@ from physhsi.models import InferencePolicy
 M, T, AMP = 32, 8, 2
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread() -> Iterator[None]:
-    """Tiny networks gain nothing from intra-op threads, and spinning threads stall on a shared 2-core VM."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 DEMO_MEAN = np.array([0.5, -0.5])

@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import numpy as np
 import pytest
-import torch
 
 from learner.learner import Learner
 from physhsi.config import Config
@@ -17,13 +14,7 @@ from physhsi.models import InferencePolicy
 M, T, EPISODE, STEP = 32, 16, 25, 0.1
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread() -> Iterator[None]:
-    """Tiny networks gain nothing from intra-op threads, and spinning threads stall on a shared 2-core VM."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 class PointMass:
