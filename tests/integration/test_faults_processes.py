@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import train_support
 from redis_server import RedisServer, free_port, redis_server  # noqa: F401  (fixture)
 
 pytestmark = [pytest.mark.slow]
@@ -65,17 +66,8 @@ def status(port: int) -> dict[str, Any]:
 
 
 def wait_for(cond: Callable[[], Any], timeout: float, what: str) -> Any:
-    deadline = time.monotonic() + timeout
-    last_exc: Exception | None = None
-    while time.monotonic() < deadline:
-        try:
-            value = cond()
-            if value:
-                return value
-        except Exception as exc:  # the learner may be restarting: keep polling
-            last_exc = exc
-        time.sleep(0.5)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what} (last error: {last_exc})")
+    """`train_support.wait_for` that keeps polling through errors: learners here get killed and restarted."""
+    return train_support.wait_for(cond, timeout, what, tolerate=(Exception,))
 
 
 def learner_args(grpc: int, http: int, run_dir: Path, *extra: str) -> list[str]:

@@ -40,15 +40,24 @@ def rollout_actor_pids() -> list[int]:
     return pids
 
 
-def wait_for(cond: Callable[[], Any], timeout: float, what: str) -> Any:
-    """Polls `cond` every 0.5 s until it returns something truthy (returned) or `timeout` s pass."""
+def wait_for(
+    cond: Callable[[], Any], timeout: float, what: str, tolerate: tuple[type[Exception], ...] = ()
+) -> Any:
+    """Polls `cond` every 0.5 s until it returns something truthy (returned) or `timeout` s pass.
+
+    Exceptions of the `tolerate` types (e.g. a learner that is restarting) count as "not yet".
+    """
     deadline = time.monotonic() + timeout
+    last_exc: Exception | None = None
     while time.monotonic() < deadline:
-        value = cond()
-        if value:
-            return value
+        try:
+            value = cond()
+            if value:
+                return value
+        except tolerate as exc:
+            last_exc = exc
         time.sleep(0.5)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+    raise AssertionError(f"timed out after {timeout} s waiting for {what} (last error: {last_exc})")
 
 
 class TrainThread:
