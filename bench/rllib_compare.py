@@ -52,27 +52,15 @@ DIFFERENCES = (
 )
 
 
-def _rllib_side(cfg_path: str, seconds: float, variant: str, out: Path) -> None:
-    """Runs RLlib PPO for about `seconds` after one warm-up iteration; writes the result JSON to `out`.
-
-    variant 'gym': each env runner vectorizes 1-env HSIEnvs with gymnasium's SyncVectorEnv (the default
-    path); 'vec': each env runner gets one batched VecEnv through `VecEnvAdapter` (vector_entry_point).
-    """
-    import ray
+def _ppo_config(cfg: Config, variant: str) -> Any:
+    """Returns RLlib's PPOConfig for the same workload as `cfg` (runners x envs, fragment, batch, net)."""
     from ray.rllib.algorithms.ppo import PPOConfig  # type: ignore[import-not-found]
     from ray.rllib.core.rl_module.default_model_config import (  # type: ignore[import-not-found]
         DefaultModelConfig,
     )
-    from ray.tune.registry import register_env  # type: ignore[import-not-found]
 
-    cfg = load_config(cfg_path)
-    if variant == "vec":
-        # RLlib hands the vector entry point a plain dict (env_config | num_envs): no worker index in it.
-        register_env("physhsi", lambda ctx: VecEnvAdapter(cfg_path, os.getpid(), int(ctx["num_envs"])))
-    else:
-        register_env("physhsi", lambda ctx: _rllib_env(cfg_path, ctx.worker_index, ctx.vector_index))
     n, m, t = cfg.actors.num_actors, cfg.actors.envs_per_actor, cfg.ppo.horizon
-    algo_cfg = (
+    return (
         PPOConfig()
         .environment("physhsi")
         .framework("torch")
@@ -97,6 +85,25 @@ def _rllib_side(cfg_path: str, seconds: float, variant: str, out: Path) -> None:
             )
         )
     )
+
+
+def _rllib_side(cfg_path: str, seconds: float, variant: str, out: Path) -> None:
+    """Runs RLlib PPO for about `seconds` after one warm-up iteration; writes the result JSON to `out`.
+
+    variant 'gym': each env runner vectorizes 1-env HSIEnvs with gymnasium's SyncVectorEnv (the default
+    path); 'vec': each env runner gets one batched VecEnv through `VecEnvAdapter` (vector_entry_point).
+    """
+    import ray
+    from ray.tune.registry import register_env  # type: ignore[import-not-found]
+
+    cfg = load_config(cfg_path)
+    if variant == "vec":
+        # RLlib hands the vector entry point a plain dict (env_config | num_envs): no worker index in it.
+        register_env("physhsi", lambda ctx: VecEnvAdapter(cfg_path, os.getpid(), int(ctx["num_envs"])))
+    else:
+        register_env("physhsi", lambda ctx: _rllib_env(cfg_path, ctx.worker_index, ctx.vector_index))
+    n = cfg.actors.num_actors
+    algo_cfg = _ppo_config(cfg, variant)
     ray.init(num_cpus=max(os.cpu_count() or 1, n), include_dashboard=False, log_to_driver=False)
     try:
         algo = algo_cfg.build_algo()
