@@ -113,17 +113,6 @@ def _start_ray(address: str | None, num_actors: int) -> bool:
     return True
 
 
-def _build_service(cfg: Config, resume: bool) -> Any:
-    from learner.service.auth import check_bind
-    from learner.service.cores import learner_core, resolve_dims
-    from learner.service.server import LearnerService, ServiceOptions
-
-    check_bind(cfg.service.bind, cfg.service.token)
-    obs_dim, amp_dim = resolve_dims(cfg)
-    core, checkpointer = learner_core(cfg, obs_dim, amp_dim, resume)
-    return LearnerService(core, ServiceOptions.from_config(cfg, obs_dim, amp_dim), checkpointer)
-
-
 class RemoteLearner:
     """A running learner reached over gRPC: the same `status()` / control surface as the in-process one."""
 
@@ -155,7 +144,9 @@ class LocalLearner:
     """The learner service running inside the driver process."""
 
     def __init__(self, cfg: Config, resume: bool) -> None:
-        self.service = _build_service(cfg, resume).start()
+        from learner.service.cores import build_service
+
+        self.service = build_service(cfg, resume).start()
         self.status_port = self.service.status_port
         self.grpc_address = _advertised(cfg.service.bind, self.service.grpc_address)
 

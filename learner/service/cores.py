@@ -84,3 +84,27 @@ def learner_core(cfg: Config, obs_dim: int, amp_dim: int, resume: bool) -> tuple
     else:
         core = Learner(cfg, obs_dim, amp_dim, sampler, cfg.learner.device)
     return core, checkpointer_for(run_dir, cfg.learner.keep_checkpoints)
+
+
+def build_service(
+    cfg: Config,
+    resume: bool = False,
+    core: str = "learner",
+    obs_dim: int | None = None,
+    amp_dim: int | None = None,
+) -> Any:
+    """Returns an unstarted LearnerService for `cfg` with the real Learner (or the transport-only sink).
+
+    The bind/token check runs first, before building a (possibly large) core.
+    """
+    from learner.service.auth import check_bind
+    from learner.service.server import LearnerService, ServiceOptions
+
+    check_bind(cfg.service.bind, cfg.service.token)
+    obs, amp = resolve_dims(cfg, obs_dim, amp_dim)
+    checkpointer = None
+    if core == "sink":
+        the_core: Any = sink_core(cfg, obs)
+    else:
+        the_core, checkpointer = learner_core(cfg, obs, amp, resume)
+    return LearnerService(the_core, ServiceOptions.from_config(cfg, obs, amp), checkpointer)

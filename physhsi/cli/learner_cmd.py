@@ -56,19 +56,10 @@ def _config(args: argparse.Namespace) -> Config:
 
 def run(args: argparse.Namespace) -> int:
     """Serves until SIGINT/SIGTERM (returns 0) or until the training loop fails (returns 1)."""
-    from learner.service.auth import check_bind
-    from learner.service.cores import learner_core, resolve_dims, sink_core
-    from learner.service.server import LearnerService, ServiceOptions
+    from learner.service.cores import build_service
 
     cfg = _config(args)
-    check_bind(cfg.service.bind, cfg.service.token)  # before building a (possibly large) core
-    obs_dim, amp_dim = resolve_dims(cfg, args.obs_dim, args.amp_dim)
-    checkpointer = None
-    if args.core == "sink":
-        core = sink_core(cfg, obs_dim)
-    else:
-        core, checkpointer = learner_core(cfg, obs_dim, amp_dim, args.resume)
-    service = LearnerService(core, ServiceOptions.from_config(cfg, obs_dim, amp_dim), checkpointer)
+    service = build_service(cfg, args.resume, args.core, args.obs_dim, args.amp_dim)
     save_config(cfg, Path(cfg.learner.run_dir) / "config.yaml")  # the resolved config beside the checkpoints
     stop = threading.Event()
 
