@@ -96,8 +96,9 @@ class MotionClip:
         )
 
 
-def save_clip(clip: MotionClip, path: str | Path) -> Path:
-    """Validates `clip` and writes it to `path` (a `.npz`); returns the path written."""
+def save_clip(clip: MotionClip, path: str | Path, dtype: type = np.float64) -> Path:
+    """Validates `clip` and writes it to `path` (a `.npz`, float arrays as `dtype`: float64 or float32;
+    `load_clip` reads either as float64); returns the path written."""
     path = Path(path)
     validate_clip(clip, str(path))
     members: dict[str, np.ndarray] = {
@@ -105,17 +106,17 @@ def save_clip(clip: MotionClip, path: str | Path) -> Path:
         "name": np.array(clip.name),
         "source": np.array(clip.source),
         "fps": np.array(float(clip.fps)),
-        "root_pos": np.asarray(clip.root_pos, dtype=np.float64),
-        "root_quat": np.asarray(clip.root_quat, dtype=np.float64),
-        "dof_pos": np.asarray(clip.dof_pos, dtype=np.float64),
+        "root_pos": np.asarray(clip.root_pos, dtype=dtype),
+        "root_quat": np.asarray(clip.root_quat, dtype=dtype),
+        "dof_pos": np.asarray(clip.dof_pos, dtype=dtype),
     }
     if clip.obj is not None:
         members.update(
             object_category=np.array(clip.obj.category),
-            object_dims=np.asarray(clip.obj.dims, dtype=np.float64),
-            object_pos=np.asarray(clip.obj.pos, dtype=np.float64),
-            object_quat=np.asarray(clip.obj.quat, dtype=np.float64),
-            object_targets=np.asarray(clip.obj.targets, dtype=np.float64).reshape(-1, 3),
+            object_dims=np.asarray(clip.obj.dims, dtype=dtype),
+            object_pos=np.asarray(clip.obj.pos, dtype=dtype),
+            object_quat=np.asarray(clip.obj.quat, dtype=dtype),
+            object_targets=np.asarray(clip.obj.targets, dtype=dtype).reshape(-1, 3),
             object_target_names=np.array(list(clip.obj.target_names), dtype=str),
         )
     path.parent.mkdir(parents=True, exist_ok=True)

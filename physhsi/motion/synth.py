@@ -1,4 +1,5 @@
-"""The built-in motion dataset: deterministic procedural clips (what `make demo` trains on).
+"""Deterministic procedural clips; the built-in dataset is now real mocap (`physhsi.motion.builtin_real`)
+and keeps only the synthesized clips of skills no real clip covers (see docs/motion-format.md).
 
 We cannot ship SAMP or AMASS, so `physhsi motions synth --out DIR` (or the first use of the 'builtin'
 dataset, into `cfg.motion.cache_dir` or ~/.cache/physhsi/motions) generates, at 30 fps:
@@ -209,8 +210,13 @@ def write_builtin(out_dir: str | Path) -> Path:
 
 
 def ensure_builtin(cache_dir: str | Path = "") -> Path:
-    """Returns the dataset YAML of the built-in clips in `cache_dir` ('' = ~/.cache/physhsi/motions),
-    generating them first if missing or made by another SYNTH_VERSION."""
+    """Returns the dataset YAML of the built-in clips: the packaged real-mocap dataset
+    (`physhsi/data/motions/dataset.yaml`, built by `physhsi.motion.builtin_real`, which includes the kept
+    synthesized clips) when present; otherwise the fully synthesized set, generated on first use into
+    `cache_dir` ('' = ~/.cache/physhsi/motions) and regenerated when made by another SYNTH_VERSION."""
+    packaged = Path(__file__).resolve().parents[1] / "data" / "motions" / "dataset.yaml"
+    if packaged.exists():
+        return packaged
     base = Path(cache_dir).expanduser() if cache_dir else Path.home() / ".cache" / "physhsi" / "motions"
     out = base / f"builtin-v{SYNTH_VERSION}"
     dataset = out / "dataset.yaml"

@@ -17,8 +17,8 @@ import numpy as np
 from physhsi import geometry as geo
 from physhsi.errors import DataError
 from physhsi.humanoid import constants as C
-from physhsi.motion import skeleton as sk
 from physhsi.motion.clip import MotionClip
+from physhsi.motion.importers.continuity import continuous_dofs, continuous_quats
 from physhsi.motion.importers.retarget import SourceMotion, retarget
 from physhsi.safe_pickle import load_npy
 
@@ -100,8 +100,8 @@ def import_poselib(
             name=name,
             fps=src.fps,
             root_pos=src.root_pos,
-            root_quat=local[:, 0],
-            dof_pos=sk.local_quats_to_dofs(local),
+            root_quat=continuous_quats(local[:, 0]),
+            dof_pos=continuous_dofs(local),
             source=str(path),
         )
     return retarget(src, mapping, name)

@@ -25,6 +25,7 @@ from physhsi.errors import DataError
 from physhsi.humanoid import constants as C
 from physhsi.motion import skeleton as sk
 from physhsi.motion.clip import MotionClip
+from physhsi.motion.importers.continuity import continuous_dofs, continuous_quats, smooth
 
 FLOOR_CLEARANCE = 0.0  # m, lowest foot-box corner height after `put_on_floor`
 
@@ -168,14 +169,14 @@ def retarget(src: SourceMotion, mapping: dict[str, str], name: str) -> MotionCli
     local = glob.copy()
     for b in range(1, C.NUM_BODIES):
         local[:, b] = geo.quat_mul(geo.quat_conj(glob[:, C.PARENTS[b]]), glob[:, b])
-    dof = sk.local_quats_to_dofs(local)
+    dof = np.clip(smooth(continuous_dofs(local, clip_limits=False), src.fps), C.DOF_LOWER, C.DOF_UPPER)
     root_pos = s_pos[:, src.index(mapping["pelvis"])]
     scale = _leg_ratio(src, mapping)
     clip = MotionClip(
         name=name,
         fps=src.fps,
         root_pos=root_pos * scale,
-        root_quat=geo.quat_normalize(glob[:, 0]),
+        root_quat=continuous_quats(glob[:, 0]),
         dof_pos=dof,
         source=src.source,
     )
