@@ -74,6 +74,37 @@ class FragmentMeta:
     task: str
 
 
+class _FinishedEpisodes:
+    """Collects the statistics of the episodes that end during one fragment, in (t, m) order."""
+
+    def __init__(self, episode_steps: np.ndarray) -> None:
+        self.steps = episode_steps  # [M] control steps of each running episode so far (updated in place)
+        self.returns: list[np.ndarray] = []
+        self.successes: list[np.ndarray] = []
+        self.lengths: list[np.ndarray] = []
+        self.falls: list[np.ndarray] = []
+
+    def add(self, step: StepLike) -> None:
+        """Counts one control step of every env and records the episodes `step` finished."""
+        terminated = np.asarray(step.terminated, bool)  # failure; truncated = time limit
+        done = terminated | np.asarray(step.truncated, bool)
+        self.steps += 1
+        self.returns.append(step.episode_return[done])
+        self.successes.append(step.episode_success[done])
+        self.lengths.append(self.steps[done].copy())
+        self.falls.append(terminated[done])
+        self.steps[done] = 0
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Returns the Fragment episode fields: returns/successes/falls [E] float32, lengths [E] int32."""
+        return {
+            "episode_returns": np.concatenate(self.returns).astype(np.float32),
+            "episode_successes": np.concatenate(self.successes).astype(np.float32),
+            "episode_lengths": np.concatenate(self.lengths).astype(np.int32),
+            "episode_falls": np.concatenate(self.falls).astype(np.float32),
+        }
+
+
 def collect_fragment(
     envs: EnvsLike,
     policy: PolicyLike,
@@ -82,9 +113,13 @@ def collect_fragment(
     seq: int,
     meta: FragmentMeta,
     rng: np.random.Generator,
+    episode_steps: np.ndarray | None = None,
 ) -> tuple[Fragment, np.ndarray]:
     """Steps `envs` `horizon` times from observations `obs` [M, Do] with `policy`.
 
+    `episode_steps` [M] int: control steps each env's running episode has taken so far; updated in place
+    (reset to 0 where an episode ends) so a caller passing the same array to consecutive fragments gets
+    whole-episode `episode_lengths`. Without it, lengths count from the start of this fragment.
     Returns (fragment, next_obs [M, Do]); next_obs is where the following fragment starts.
     """
     m = envs.num_envs
@@ -96,8 +131,7 @@ def collect_fragment(
     trunc_buf = np.empty((horizon, m), bool)
     amp_rows: list[np.ndarray] = []
     timeout_rows: list[np.ndarray] = []
-    ep_returns: list[np.ndarray] = []
-    ep_success: list[np.ndarray] = []
+    episodes = _FinishedEpisodes(np.zeros(m, np.int64) if episode_steps is None else episode_steps)
     for t in range(horizon):
         obs_buf[t] = obs
         actions, logp = policy.act(obs, deterministic=False, rng=rng)
@@ -106,9 +140,7 @@ def collect_fragment(
         term_buf[t], trunc_buf[t] = step.terminated, step.truncated
         amp_rows.append(np.asarray(step.amp_obs, np.float32))
         timeout_rows.append(np.asarray(step.final_obs, np.float32)[step.truncated])
-        done = step.terminated | step.truncated
-        ep_returns.append(step.episode_return[done])
-        ep_success.append(step.episode_success[done])
+        episodes.add(step)
         obs = step.obs
     obs_buf[horizon] = obs
     fragment = Fragment(
@@ -125,8 +157,7 @@ def collect_fragment(
         terminations=term_buf,
         timeouts=trunc_buf,
         timeout_obs=np.concatenate(timeout_rows).reshape(-1, obs.shape[-1]).astype(np.float32),
-        episode_returns=np.concatenate(ep_returns).astype(np.float32),
-        episode_successes=np.concatenate(ep_success).astype(np.float32),
+        **episodes.arrays(),
     )
     return fragment, obs
 
@@ -146,9 +177,10 @@ def rollout_loop(
     `get_policy()` is called before each fragment and may return a newer policy version.
     """
     obs = envs.reset()
+    episode_steps = np.zeros(envs.num_envs, np.int64)  # carried across fragments: whole-episode lengths
     seq = 0
     while not should_stop() and (max_fragments is None or seq < max_fragments):
-        fragment, obs = collect_fragment(envs, get_policy(), obs, horizon, seq, meta, rng)
+        fragment, obs = collect_fragment(envs, get_policy(), obs, horizon, seq, meta, rng, episode_steps)
         sink(fragment)
         seq += 1
     return seq

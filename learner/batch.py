@@ -15,7 +15,7 @@ from learner.amp import style_reward
 from learner.gae import compute_gae
 from physhsi.config import Config
 from physhsi.fragment import Fragment
-from physhsi.models import Networks
+from physhsi.models import Networks, gaussian_logp
 
 
 @dataclass(frozen=True)
@@ -23,7 +23,10 @@ class Batch:
     """N = sum of T*M over the fragments, flattened in (fragment, t, m) order; float32 tensors.
 
     obs [N, Do], actions [N, A], behaviour_logp [N], advantages [N], returns [N] (reward units),
-    amp_obs [N, Da], task_rewards [N], style_rewards [N], values [N] (reward units, before the update).
+    amp_obs [N, Da], task_rewards [N], style_rewards [N], values [N] (reward units, before the update),
+    old_logp [N] (log-prob of `actions` under the learner's pre-update policy and normalizer: the PPO
+    ratio's denominator), is_weights [N] (min(is_clip, exp(is_logp - behaviour_logp)): truncated
+    importance weights of the learner's pre-update policy against the actor's behaviour policy).
     """
 
     obs: torch.Tensor
@@ -35,6 +38,8 @@ class Batch:
     task_rewards: torch.Tensor
     style_rewards: torch.Tensor
     values: torch.Tensor
+    old_logp: torch.Tensor
+    is_weights: torch.Tensor
 
     @property
     def size(self) -> int:
@@ -58,6 +63,19 @@ def amp_observations(fragments: Sequence[Fragment], device: torch.device) -> tor
     return torch.cat([_tensor(f.amp_obs.reshape(-1, f.amp_obs.shape[-1]), device) for f in fragments])
 
 
+def _logp(frag: Fragment, nets: Networks, device: torch.device) -> torch.Tensor:
+    """Returns log pi(actions | obs) [T*M] of one fragment under `nets`' current policy (no grad)."""
+    t, m = frag.steps, frag.num_envs
+    mean = nets.policy(_tensor(frag.obs[:-1], device).reshape(t * m, -1))
+    return gaussian_logp(_tensor(frag.actions, device).reshape(t * m, -1), mean, nets.policy.log_std)
+
+
+@torch.no_grad()
+def fragment_logp(fragments: Sequence[Fragment], nets: Networks, device: torch.device) -> torch.Tensor:
+    """Returns log pi(actions | obs) [N] of all fragments (batch order) under `nets`' current policy."""
+    return torch.cat([_logp(f, nets, device) for f in fragments])
+
+
 @torch.no_grad()
 def _fragment_targets(
     frag: Fragment, nets: Networks, cfg: Config, device: torch.device
@@ -72,6 +90,7 @@ def _fragment_targets(
     if len(frag.timeout_obs):
         # Boolean-mask assignment fills in row-major (t, m) order, the order of `timeout_obs`.
         timeout_values[timeouts] = nets.value(_tensor(frag.timeout_obs, device))
+    old_logp = _logp(frag, nets, device)
     logits = nets.disc_logits(_tensor(frag.amp_obs, device).reshape(t * m, -1))
     style = style_reward(logits, cfg.amp.disc_reward_scale).reshape(t, m)
     task = _tensor(frag.task_rewards, device)
@@ -85,11 +104,21 @@ def _fragment_targets(
         "values": values[:-1].reshape(-1),
         "task_rewards": task.reshape(-1),
         "style_rewards": style.reshape(-1),
+        "old_logp": old_logp,
     }
 
 
-def build_batch(fragments: Sequence[Fragment], nets: Networks, cfg: Config, device: torch.device) -> Batch:
-    """Returns the flat Batch of `fragments` with rewards and GAE from the current `nets` (no grad)."""
+def build_batch(
+    fragments: Sequence[Fragment],
+    nets: Networks,
+    cfg: Config,
+    device: torch.device,
+    is_logp: torch.Tensor | None = None,
+) -> Batch:
+    """Returns the flat Batch of `fragments` with rewards and GAE from the current `nets` (no grad).
+
+    `is_logp` [N] are the log-probs the importance weights compare with the actors' (default: old_logp).
+    """
     if not fragments:
         raise ValueError("build_batch needs at least one fragment")
     targets = [_fragment_targets(f, nets, cfg, device) for f in fragments]
@@ -97,14 +126,19 @@ def build_batch(fragments: Sequence[Fragment], nets: Networks, cfg: Config, devi
     def cat(key: str) -> torch.Tensor:
         return torch.cat([tg[key] for tg in targets])
 
+    behaviour = torch.cat([_tensor(f.logp.reshape(-1), device) for f in fragments])
+    reference = cat("old_logp") if is_logp is None else is_logp
+    log_rho = torch.clamp(reference - behaviour, max=20.0)
     return Batch(
         obs=torch.cat([_tensor(f.obs[:-1].reshape(f.num_samples, -1), device) for f in fragments]),
         actions=torch.cat([_tensor(f.actions.reshape(f.num_samples, -1), device) for f in fragments]),
-        behaviour_logp=torch.cat([_tensor(f.logp.reshape(-1), device) for f in fragments]),
+        behaviour_logp=behaviour,
         advantages=cat("advantages"),
         returns=cat("returns"),
         amp_obs=amp_observations(fragments, device),
         task_rewards=cat("task_rewards"),
         style_rewards=cat("style_rewards"),
         values=cat("values"),
+        old_logp=cat("old_logp"),
+        is_weights=torch.clamp(torch.exp(log_rho), max=cfg.ppo.is_clip),
     )

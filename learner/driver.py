@@ -22,7 +22,7 @@ from typing import Any
 from learner.periodic_eval import PeriodicEval
 from physhsi.config import Config, load_config, save_config
 from physhsi.errors import ConfigError
-from physhsi.run.metrics_log import MetricsLog
+from physhsi.run.metrics_log import PPO_COLUMNS, MetricsLog
 
 log = logging.getLogger(__name__)
 CONFIG_FILE = "config.yaml"
@@ -64,8 +64,12 @@ def resume_config(run_dir: str | Path, overrides: list[str]) -> Config:
 
 
 def _metrics_row(status: dict[str, Any], wall_s: float, alive: int) -> dict[str, Any]:
+    """Returns one metrics.csv row (columns in `physhsi.run.metrics_log.DEFAULT_COLUMNS`) from a status doc.
+
+    Sections or fields an older learner's status lacks come out as None (empty cells).
+    """
     samples, disc = status["samples"], status["discriminator"]
-    episodes = status.get("episodes", {})
+    episodes, ppo = status.get("episodes") or {}, status.get("ppo") or {}
     return {
         "wall_s": round(wall_s, 2),
         "samples_received": samples["received"],
@@ -81,6 +85,12 @@ def _metrics_row(status: dict[str, Any], wall_s: float, alive: int) -> dict[str,
         "success_rate": episodes.get("success_rate"),
         "actors_alive": alive,
         "eval_success": status.get("eval", {}).get("success_rate"),
+        "episode_length": episodes.get("episode_length"),
+        "episode_length_s": episodes.get("episode_length_s"),
+        "fall_rate": episodes.get("fall_rate"),
+        "disc_demo_logit": disc.get("demo_logit"),
+        "disc_agent_logit": disc.get("agent_logit"),
+        **{key: ppo.get(key) for key in PPO_COLUMNS},
     }
 
 

@@ -20,7 +20,7 @@ from torch import nn
 
 from learner.amp import disc_accuracy, disc_bce_loss, gradient_penalty, squared_weights
 from learner.amp import style_reward as amp_style_reward
-from learner.batch import Batch, amp_observations, build_batch, observations
+from learner.batch import Batch, amp_observations, build_batch, fragment_logp, observations
 from learner.ppo import bounds_loss, normalize_advantages, ppo_clip_loss, value_loss
 from learner.replay import SampleBuffer
 from physhsi.config import Config
@@ -30,6 +30,7 @@ from physhsi.models import Networks, PolicyState, gaussian_logp
 from physhsi.seeding import derive_seed
 
 DemoSampler = Callable[[int, np.random.Generator], np.ndarray]
+KL_LR_FACTOR = 1.5  # rl_games' adaptive schedule step
 COUNTERS = (
     "samples_received",
     "samples_trained",
@@ -39,6 +40,33 @@ COUNTERS = (
     "dropped_future",
     "updates",
 )
+
+
+def _initial_action(cfg: Config, action_dim: int) -> np.ndarray | None:
+    """Returns the humanoid's standing action [28] as the initial policy mean, or None (other problems)."""
+    from physhsi.humanoid.constants import NUM_DOFS, standing_action
+
+    return standing_action() if cfg.ppo.standing_init and action_dim == NUM_DOFS else None
+
+
+def scheduled_log_std(cfg: Config, samples_trained: int) -> float:
+    """Returns the exploration log-std after `samples_trained` samples: linear from action_log_std to
+    action_log_std_final over ppo.action_std_warmup_samples (normalized action units)."""
+    ppo = cfg.ppo
+    frac = min(1.0, samples_trained / ppo.action_std_warmup_samples) if ppo.action_std_warmup_samples else 1.0
+    return ppo.action_log_std + frac * (ppo.action_log_std_final - ppo.action_log_std)
+
+
+def adapt_learning_rate(cfg: Config, lr: float, approx_kl: float) -> float:
+    """Returns the next learning rate for an epoch whose mean approx KL was `approx_kl` (see kl_target)."""
+    ppo = cfg.ppo
+    if ppo.kl_target <= 0 or not np.isfinite(approx_kl):
+        return lr
+    if approx_kl > 2.0 * ppo.kl_target:
+        lr /= KL_LR_FACTOR
+    elif approx_kl < 0.5 * ppo.kl_target:
+        lr *= KL_LR_FACTOR
+    return float(np.clip(lr, ppo.min_learning_rate, ppo.max_learning_rate))
 
 
 class Learner:
@@ -68,6 +96,8 @@ class Learner:
                 value_hidden=cfg.ppo.value_hidden,
                 disc_hidden=cfg.amp.disc_hidden,
                 action_log_std=cfg.ppo.action_log_std,
+                learn_std=cfg.ppo.learn_action_std,
+                init_action=_initial_action(cfg, action_dim),
             ).to(self.device)
         self.optimizer = torch.optim.Adam(self.nets.parameters(), lr=cfg.ppo.learning_rate, eps=1e-8)
         self.rng = np.random.default_rng(derive_seed(cfg.learner.seed, "learner"))
@@ -145,10 +175,15 @@ class Learner:
         frags, self._pending, self._pending_samples = self._pending, [], 0
         if len(self.demos) == 0:
             self.demos.store(self._fetch_demos(self.cfg.amp.demo_buffer_size), self.rng)
+        # Importance weights compare the learner's policy as it was when these fragments' versions were
+        # served (weights, normalizer and std before this update's changes) with the actor's: exactly 1
+        # for current-version fragments, < 1 where an older version chose differently.
+        is_logp = fragment_logp(frags, self.nets, self.device)
+        self._schedule_std()
         self.nets.policy.obs_norm.update(observations(frags, self.device))
         agent_amp = amp_observations(frags, self.device)
         self.nets.amp_norm.update(torch.cat([agent_amp, self.demos.sample(len(agent_amp), self.rng)]))
-        batch = build_batch(frags, self.nets, self.cfg, self.device)
+        batch = build_batch(frags, self.nets, self.cfg, self.device, is_logp)
         self.nets.value_norm.update(batch.returns)
         stats = self._train_epochs(batch)
         self.replay.store(agent_amp, self.rng)
@@ -157,18 +192,40 @@ class Learner:
         self.counters["samples_trained"] += batch.size
         return self._metrics(batch, frags, stats)
 
+    @property
+    def learning_rate(self) -> float:
+        """Returns the optimizer's current learning rate."""
+        return float(self.optimizer.param_groups[0]["lr"])
+
+    def _schedule_std(self) -> None:
+        """Sets the policy's log-std buffer from the schedule (no-op when the std is learned)."""
+        if self.cfg.ppo.learn_action_std:
+            return
+        value = scheduled_log_std(self.cfg, self.counters["samples_trained"])
+        self.nets.policy.log_std.fill_(value)
+
     def _train_epochs(self, batch: Batch) -> dict[str, list[float]]:
-        """Runs cfg.ppo.epochs passes of shuffled minibatches; returns per-minibatch diagnostics."""
+        """Runs cfg.ppo.epochs passes of shuffled minibatches; returns per-minibatch diagnostics.
+
+        Advantages are normalized, then weighted by the truncated importance ratio between the learner's
+        pre-update policy and the actor's behaviour policy (1 for on-policy fragments). The learning rate
+        adapts to the KL of each epoch.
+        """
         ppo = self.cfg.ppo
         adv = normalize_advantages(batch.advantages) if ppo.normalize_advantage else batch.advantages
+        adv = adv * batch.is_weights
         target_v = self.nets.value_norm.normalize(batch.returns, clip=False)
         stats: dict[str, list[float]] = defaultdict(list)
         mb = min(ppo.minibatch_size, batch.size)
         for _ in range(ppo.epochs):
             self.demos.store(self._fetch_demos(self.cfg.amp.demo_batch_size), self.rng)
             perm = torch.from_numpy(self.rng.permutation(batch.size)).to(self.device)
+            first = len(stats["approx_kl"])
             for start in range(0, batch.size - mb + 1, mb):  # drop a ragged tail: equal-size steps
                 self._train_minibatch(batch, adv, target_v, perm[start : start + mb], stats)
+            lr = adapt_learning_rate(self.cfg, self.learning_rate, float(np.mean(stats["approx_kl"][first:])))
+            for group in self.optimizer.param_groups:
+                group["lr"] = lr
         return stats
 
     def _train_minibatch(
@@ -184,7 +241,7 @@ class Learner:
         obs = batch.obs[idx]
         mean = self.nets.policy(obs)
         logp = gaussian_logp(batch.actions[idx], mean, self.nets.policy.log_std)
-        pl = ppo_clip_loss(logp, batch.behaviour_logp[idx], adv[idx], cfg.ppo.clip_ratio)
+        pl = ppo_clip_loss(logp, batch.old_logp[idx], adv[idx], cfg.ppo.clip_ratio)
         vl = value_loss(self.nets.value_normalized(obs), target_v[idx])
         bl = bounds_loss(mean)
         disc_total, disc_stats = self._disc_loss(batch.amp_obs[idx[: cfg.amp.disc_minibatch_size]])
@@ -245,6 +302,15 @@ class Learner:
         out = {key: float(np.mean(values)) for key, values in stats.items()}
         reward = amp.task_reward_weight * batch.task_rewards + amp.style_reward_weight * batch.style_rewards
         out.update(
+            learning_rate=self.learning_rate,
+            action_std=float(torch.exp(self.nets.policy.log_std.detach()).mean()),
+            clip_fraction_first=stats["clip_fraction"][0] if stats["clip_fraction"] else 0.0,
+            is_weight_mean=float(batch.is_weights.mean()),
+            policy_lag=float(
+                np.mean([self.version - 1 - f.policy_version for f in frags])
+            ),  # vs the updated version
+        )
+        out.update(
             task_reward=float(batch.task_rewards.mean()),
             style_reward=float(batch.style_rewards.mean()),
             reward=float(reward.mean()),
@@ -261,6 +327,16 @@ class Learner:
         successes = np.concatenate([f.episode_successes for f in frags])
         if len(successes):
             out["success_rate"] = float(successes.mean())
+        lengths = np.concatenate([f.episode_lengths for f in frags])  # [E] control steps
+        if len(lengths):
+            out["episode_length"] = float(lengths.mean())
+            out["episode_length_s"] = out["episode_length"] / self.cfg.env.control_hz
+        falls = np.concatenate([f.episode_falls for f in frags])  # [E] 1 = ended by termination
+        if len(falls):
+            out["fall_rate"] = float(falls.mean())
+        var_returns = float(batch.returns.var()) if batch.size > 1 else 0.0
+        if var_returns > 0.0:  # 1 - Var(returns - values) / Var(returns); undefined for constant returns
+            out["explained_variance"] = 1.0 - float((batch.returns - batch.values).var()) / var_returns
         out.update({key: float(value) for key, value in self.counters.items()})
         return out
 

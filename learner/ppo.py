@@ -24,14 +24,15 @@ def normalize_advantages(adv: torch.Tensor, eps: float = 1e-8) -> torch.Tensor:
 
 
 def ppo_clip_loss(
-    logp: torch.Tensor, behaviour_logp: torch.Tensor, advantages: torch.Tensor, clip: float
+    logp: torch.Tensor, old_logp: torch.Tensor, advantages: torch.Tensor, clip: float
 ) -> PolicyLoss:
-    """Returns the PPO clipped surrogate (to minimize) for logp, behaviour_logp, advantages [N].
+    """Returns the PPO clipped surrogate (to minimize) for logp, old_logp, advantages [N].
 
-    `behaviour_logp` is the log-probability recorded by the actor, so data from a slightly stale policy
-    version is corrected by the importance ratio exp(logp - behaviour_logp).
+    `old_logp` is the log-probability under the policy before this update, recomputed by the learner
+    with the same normalizer as `logp`, so the ratio exp(logp - old_logp) is exactly 1 at the first
+    minibatch. (Off-policy correction for stale fragments is a separate truncated weight on `advantages`.)
     """
-    log_ratio = logp - behaviour_logp
+    log_ratio = logp - old_logp
     ratio = torch.exp(log_ratio)
     unclipped = ratio * advantages
     clipped = torch.clamp(ratio, 1.0 - clip, 1.0 + clip) * advantages

@@ -26,6 +26,13 @@ class Fragment:
       terminations   [T, M] bool   episode ended by failure at t (no bootstrap)
       timeouts       [T, M] bool   episode ended by time limit at t (bootstrap from `timeout_obs`)
       timeout_obs    [K, Do]       true final observations of the K timeouts, in row-major (t, m) order
+    Finished episodes, E = episodes that ended inside the fragment, in row-major (t, m) order of their end:
+      episode_returns   [E]        sum of the goal reward over the whole episode
+      episode_successes [E]        1.0 where the episode succeeded, else 0.0
+      episode_lengths   [E] int32  control steps of the whole episode (seconds = steps / env.control_hz)
+      episode_falls     [E]        1.0 where the episode ended by termination (failure), 0.0 for a timeout
+    An episode array may be empty while the others are not (a fragment from an older actor lacks
+    lengths/falls); otherwise all four have length E.
     When an episode ends at step t, obs[t+1] is already the first observation of the next episode.
     """
 
@@ -44,6 +51,8 @@ class Fragment:
     timeout_obs: np.ndarray
     episode_returns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))  # [E] finished eps
     episode_successes: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))  # [E] 0/1
+    episode_lengths: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))  # [E] control steps
+    episode_falls: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))  # [E] 0/1 terminated
 
     @property
     def steps(self) -> int:
@@ -97,3 +106,30 @@ class Fragment:
                 )
         if np.any(self.terminations & self.timeouts):
             raise DataError("fragment fields 'terminations'/'timeouts': a step cannot be both")
+        self._validate_episodes()
+
+    def _validate_episodes(self) -> None:
+        """Raises DataError naming the first episode array ([E] each) that is malformed.
+
+        Each must be a finite 1-D vector, empty or as long as the longest of them; `episode_lengths` holds
+        integers >= 1 and `episode_successes` / `episode_falls` values in [0, 1].
+        """
+        names = ("episode_returns", "episode_successes", "episode_lengths", "episode_falls")
+        arrays = {name: np.asarray(getattr(self, name)) for name in names}
+        e = max(arr.size for arr in arrays.values())
+        for name, arr in arrays.items():
+            if arr.ndim != 1 or arr.size not in (0, e):
+                raise DataError(
+                    f"fragment field '{name}': expected shape [{e}] (or [0]), got {list(arr.shape)}"
+                )
+            if arr.dtype.kind not in "fiub" or not np.all(np.isfinite(arr)):
+                raise DataError(f"fragment field '{name}': expected finite numbers, got dtype {arr.dtype}")
+        lengths = arrays["episode_lengths"]
+        if lengths.size and (lengths.dtype.kind not in "iu" or lengths.min() < 1):
+            raise DataError(
+                f"fragment field 'episode_lengths': expected integers >= 1, got dtype {lengths.dtype}, "
+                f"min {lengths.min()}"
+            )
+        for name in ("episode_successes", "episode_falls"):
+            if np.any((arrays[name] < 0) | (arrays[name] > 1)):
+                raise DataError(f"fragment field '{name}': values must lie in [0, 1]")

@@ -5,7 +5,11 @@ carry exactly the observation normalization the learner used: an actor's inferen
 
 Initialization: hidden and output layers use PyTorch's default Linear init; the discriminator's logit layer
 is drawn from U(-1, 1) with zero bias, the choice of the public AMP/ASE code (method.md section 4).
-Actions are in normalized units; the Gaussian has a fixed std exp(action_log_std) on every dimension.
+Actions are in normalized units. The Gaussian std exp(log_std) is per action dimension: a buffer the
+learner schedules (`ppo.action_log_std` -> `ppo.action_log_std_final`) or, with `ppo.learn_action_std`,
+a trained parameter. The policy's output layer starts at near-zero weights with its bias at
+`init_action` (the standing pose for the humanoid), so the untrained policy's mean is a controller that
+stands (issue 12: a default-initialised output made the initial policy fall in ~17 control steps).
 """
 
 from __future__ import annotations
@@ -77,16 +81,38 @@ class RunningNorm(nn.Module):
         return x * torch.sqrt(self.var + NORM_EPS).to(x.dtype) + self.mean.to(x.dtype)
 
 
+OUTPUT_INIT_SCALE = 0.01  # policy output weights start this small: the initial mean is ~ init_action
+
+
 class PolicyNet(nn.Module):
-    """Observation normalizer + MLP -> Gaussian mean; the std is fixed."""
+    """Observation normalizer + MLP -> Gaussian mean; log-std [A] is a buffer or (learn_std) a parameter."""
 
     log_std: torch.Tensor
 
-    def __init__(self, obs_dim: int, action_dim: int, hidden: Sequence[int], log_std: float) -> None:
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        hidden: Sequence[int],
+        log_std: float,
+        *,
+        learn_std: bool = False,
+        init_action: np.ndarray | None = None,
+    ) -> None:
         super().__init__()
         self.obs_norm = RunningNorm(obs_dim)
         self.net = mlp(obs_dim, hidden, action_dim)
-        self.register_buffer("log_std", torch.full((action_dim,), float(log_std)))
+        init = torch.full((action_dim,), float(log_std))
+        if learn_std:
+            self.log_std = nn.Parameter(init)
+        else:
+            self.register_buffer("log_std", init)
+        if init_action is not None:
+            out = self.net[-1]
+            assert isinstance(out, nn.Linear)
+            with torch.no_grad():
+                out.weight.mul_(OUTPUT_INIT_SCALE)
+                out.bias.copy_(torch.as_tensor(np.asarray(init_action, np.float32).reshape(action_dim)))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """Returns the action mean [N, A] (normalized action units) for raw observations `obs` [N, Do]."""
@@ -116,9 +142,13 @@ class Networks(nn.Module):
         value_hidden: Sequence[int],
         disc_hidden: Sequence[int],
         action_log_std: float,
+        learn_std: bool = False,
+        init_action: np.ndarray | None = None,
     ) -> None:
         super().__init__()
-        self.policy = PolicyNet(obs_dim, action_dim, policy_hidden, action_log_std)
+        self.policy = PolicyNet(
+            obs_dim, action_dim, policy_hidden, action_log_std, learn_std=learn_std, init_action=init_action
+        )
         self.value_net = mlp(obs_dim, value_hidden, 1)
         self.value_norm = RunningNorm(1)
         self.amp_norm = RunningNorm(amp_dim)

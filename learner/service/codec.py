@@ -44,6 +44,15 @@ FRAGMENT_TENSORS: dict[str, int] = {
     "timeout_obs": fragment_pb2.DTYPE_FLOAT32,
 }
 
+# Finished-episode vectors [E]: EpisodeStats field -> (Fragment field, wire dtype, numpy dtype).
+EPISODE_TENSORS: dict[str, tuple[str, int, type]] = {
+    "returns": ("episode_returns", fragment_pb2.DTYPE_FLOAT32, np.float32),
+    "successes": ("episode_successes", fragment_pb2.DTYPE_FLOAT32, np.float32),
+    "lengths": ("episode_lengths", fragment_pb2.DTYPE_INT32, np.int32),
+    "falls": ("episode_falls", fragment_pb2.DTYPE_FLOAT32, np.float32),
+}
+OPTIONAL_EPISODE_TENSORS = ("lengths", "falls")  # added later: absent in an older actor's message
+
 
 def dtype_name(code: int) -> str:
     """Returns the DType enum name for `code` (or 'DTYPE_<code>' when the code is unknown)."""
@@ -108,9 +117,32 @@ def encode_fragment(frag: Fragment) -> fragment_pb2.TrajectoryFragment:
                 raise DataError(f"fragment field '{name}': expected a float dtype, got {arr.dtype}")
             arr = arr.astype(np.float32, copy=False)
         encode_tensor(arr, getattr(msg, name))
-    encode_tensor(np.asarray(frag.episode_returns, np.float32), msg.episode_stats.returns)
-    encode_tensor(np.asarray(frag.episode_successes, np.float32), msg.episode_stats.successes)
+    for wire, (name, _, np_dtype) in EPISODE_TENSORS.items():
+        arr = np.asarray(getattr(frag, name))
+        if np_dtype is np.int32 and arr.size and arr.dtype.kind not in "iu":
+            raise DataError(f"fragment field '{name}': expected an integer dtype, got {arr.dtype}")
+        encode_tensor(arr.astype(np_dtype, copy=False), getattr(msg.episode_stats, wire))
     return msg
+
+
+def _decode_episodes(stats: fragment_pb2.EpisodeStats) -> dict[str, np.ndarray]:
+    """Returns the Fragment episode fields ([E] vectors) of `stats`; DataError names a malformed one.
+
+    `lengths` / `falls` missing from the message (an older actor) decode to empty vectors.
+    """
+    out: dict[str, np.ndarray] = {}
+    for wire, (name, code, np_dtype) in EPISODE_TENSORS.items():
+        field = f"episode_stats.{wire}"
+        if wire in OPTIONAL_EPISODE_TENSORS and not stats.HasField(wire):
+            out[name] = np.zeros(0, np_dtype)
+            continue
+        arr = decode_tensor(getattr(stats, wire), field, code)
+        if arr.ndim != 1 or not np.all(np.isfinite(arr)):
+            raise DataError(
+                f"fragment field '{field}': expected a finite [E] vector, got shape {list(arr.shape)}"
+            )
+        out[name] = arr
+    return out
 
 
 def _check_header(msg: fragment_pb2.TrajectoryFragment) -> None:
@@ -141,22 +173,13 @@ def decode_fragment(
     """
     _check_header(msg)
     arrays = {name: decode_tensor(getattr(msg, name), name, code) for name, code in FRAGMENT_TENSORS.items()}
-    stats = msg.episode_stats
-    returns = decode_tensor(stats.returns, "episode_stats.returns", fragment_pb2.DTYPE_FLOAT32)
-    successes = decode_tensor(stats.successes, "episode_stats.successes", fragment_pb2.DTYPE_FLOAT32)
-    for name, arr in (("episode_stats.returns", returns), ("episode_stats.successes", successes)):
-        if arr.ndim != 1 or not np.all(np.isfinite(arr)):
-            raise DataError(
-                f"fragment field '{name}': expected a finite [E] vector, got shape {list(arr.shape)}"
-            )
+    arrays.update(_decode_episodes(msg.episode_stats))
     frag = Fragment(
         actor_id=msg.actor_id,
         incarnation=msg.incarnation,
         seq=int(msg.seq),
         policy_version=int(msg.policy_version),
         task=msg.task,
-        episode_returns=returns,
-        episode_successes=successes,
         **arrays,
     )
     frag.validate(obs_dim=obs_dim, amp_dim=amp_dim, action_dim=action_dim)

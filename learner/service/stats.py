@@ -16,6 +16,7 @@ import numpy as np
 
 from learner.service.control import ControlState
 from learner.service.trends import HISTORY_POINTS, EpisodeWindow, EvalResult, HistoryRing, eval_section
+from physhsi.run.metrics_log import PPO_COLUMNS
 
 STATUS_SCHEMA_VERSION = 2
 _KEEP_SECONDS = 60.0
@@ -223,6 +224,16 @@ def _pick(metrics: dict[str, float], *keys: str) -> float | None:
     return None
 
 
+# Learner metrics (`Learner.update` keys) shown under their own names in the status `ppo` section
+# (PPO_COLUMNS) and added to the `episodes` section; a key the core does not report shows as null.
+EPISODE_METRICS = ("episode_length", "episode_length_s", "fall_rate")
+
+
+def _named(metrics: dict[str, float], keys: tuple[str, ...]) -> dict[str, float | None]:
+    """Returns {key: metrics[key] as float, or None where the last update did not report it}."""
+    return {key: _pick(metrics, key) for key in keys}
+
+
 def _progress(tracker: StatusTracker) -> dict[str, Any]:
     """Returns the learning-progress sections shared by the status document and history points.
 
@@ -243,7 +254,8 @@ def _progress(tracker: StatusTracker) -> dict[str, Any]:
             "agent_logit": _pick(last, "disc_agent_logit"),
             "demo_logit": _pick(last, "disc_demo_logit"),
         },
-        "episodes": tracker.episodes.section(),
+        "episodes": {**tracker.episodes.section(), **_named(last, EPISODE_METRICS)},
+        "ppo": _named(last, PPO_COLUMNS),
         "eval": eval_section(tracker.last_eval),
     }
 
@@ -265,8 +277,11 @@ def _history_point(tracker: StatusTracker, now: float, weight_version: int) -> d
             "per_second_10s": p["per_second_10s"],
         },
         "rewards": p["rewards"],
-        "discriminator": {"demo_accuracy": disc["demo_accuracy"], "agent_accuracy": disc["agent_accuracy"]},
-        "episodes": {"success_rate": p["episodes"]["success_rate"]},
+        "discriminator": {
+            key: disc[key] for key in ("demo_accuracy", "agent_accuracy", "demo_logit", "agent_logit")
+        },
+        "episodes": {key: p["episodes"][key] for key in ("success_rate", *EPISODE_METRICS)},
+        "ppo": p["ppo"],
         "eval": {"success_rate": p["eval"]["success_rate"]},
     }
 
@@ -343,6 +358,7 @@ def build_status(
         "rewards": progress["rewards"],
         "discriminator": progress["discriminator"],
         "episodes": progress["episodes"],
+        "ppo": progress["ppo"],
         "eval": progress["eval"],
         "queue": {"depth": queue_depth, "capacity": queue_capacity},
         "last_checkpoint": ckpt,

@@ -6,7 +6,8 @@ import argparse
 from pathlib import Path
 
 HELP = (
-    "plot training curves (rewards, discriminator accuracy, samples/s, success) of a run directory as a PNG"
+    "plot training curves (rewards, discriminator accuracy/logits, samples/s, episode success/fall rate and"
+    " length, PPO KL/clip fraction, explained variance, learning rate, action std) of a run directory as a PNG"
 )
 
 

@@ -12,8 +12,9 @@ import urllib.request
 from typing import Any
 
 from physhsi.errors import ConfigError
+from physhsi.run.metrics_log import PPO_COLUMNS
 
-HELP = "show the learner's status (weights, throughput, per-actor table)"
+HELP = "show the learner's status (weights, throughput, training metrics, per-actor table)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -50,12 +51,26 @@ def _fmt(value: Any) -> str:
 
 
 def _episodes_line(doc: dict[str, Any]) -> str:
+    """Returns the episodes line: counts, return, success / fall rate, mean length (control steps, s)."""
     ep, ev = doc.get("episodes") or {}, doc.get("eval") or {}
     return (
         f"episodes finished {_fmt(ep.get('finished'))}  return {_fmt(ep.get('return_mean'))}  "
-        f"success {_fmt(ep.get('success_rate'))}   eval success {_fmt(ev.get('success_rate'))} "
-        f"({_fmt(ev.get('trials'))} trials)"
+        f"success {_fmt(ep.get('success_rate'))}  fall_rate {_fmt(ep.get('fall_rate'))}  "
+        f"length {_fmt(ep.get('episode_length'))} steps ({_fmt(ep.get('episode_length_s'))} s)   "
+        f"eval success {_fmt(ev.get('success_rate'))} ({_fmt(ev.get('trials'))} trials)"
     )
+
+
+def _training_lines(doc: dict[str, Any]) -> list[str]:
+    """Returns the reward/discriminator line and the PPO line; a field an older learner lacks shows '-'."""
+    rewards, disc = doc.get("rewards") or {}, doc.get("discriminator") or {}
+    ppo = doc.get("ppo") or {}
+    return [
+        f"task reward {_fmt(rewards.get('task_mean'))}  style reward {_fmt(rewards.get('style_mean'))}  "
+        f"disc acc demo {_fmt(disc.get('demo_accuracy'))} agent {_fmt(disc.get('agent_accuracy'))}  "
+        f"disc logit demo {_fmt(disc.get('demo_logit'))} agent {_fmt(disc.get('agent_logit'))}",
+        "ppo " + "  ".join(f"{k}={_fmt(ppo.get(k))}" for k in PPO_COLUMNS),
+    ]
 
 
 def format_status(doc: dict[str, Any]) -> str:
@@ -69,16 +84,14 @@ def format_status(doc: dict[str, Any]) -> str:
         f"rejected {f['rejected']}  rate-limited {f['rate_limited']}   queue {doc['queue']['depth']}/"
         f"{doc['queue']['capacity']}",
         "losses " + ("  ".join(f"{k}={_fmt(v)}" for k, v in doc["losses"].items()) or "-"),
-        f"task reward {_fmt(doc['rewards']['task_mean'])}  style reward {_fmt(doc['rewards']['style_mean'])}  "
-        f"disc acc demo {_fmt(doc['discriminator']['demo_accuracy'])} agent "
-        f"{_fmt(doc['discriminator']['agent_accuracy'])}",
+        *_training_lines(doc),
         _episodes_line(doc),
         f"control desired_actors={doc['control']['desired_actors']} paused={doc['control']['paused']}",
     ]
     cols = ("id", "host", "envs", "incarnation", "last_seen_age_s", "samples_per_second", "policy_lag",
             "rejects", "restarts", "stale")  # fmt: skip
     rows = [[_fmt(a[c]) for c in cols] for a in doc["actors"]]
-    widths = [max(len(c), *(len(r[i]) for r in rows)) for i, c in enumerate(cols)]
+    widths = [max([len(c), *(len(r[i]) for r in rows)]) for i, c in enumerate(cols)]  # no actors: header
     lines.append("")
     lines.append("  ".join(c.ljust(w) for c, w in zip(cols, widths, strict=True)))
     lines += ["  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)) for r in rows]

@@ -67,8 +67,24 @@ class PPOConfig:
 
     policy_hidden: tuple[int, ...] = (1024, 512)
     value_hidden: tuple[int, ...] = (1024, 512)
-    action_log_std: float = -2.9  # fixed, not learned (std ~= 0.055)
+    # Exploration noise: log-std at the start (std 0.02) rising linearly to `action_log_std_final` (std
+    # 0.055, the public AMP code's fixed value) over `action_std_warmup_samples` trained samples. A fixed
+    # 0.055 topples even the exact standing action within 1-2 s; 0.02 lets the initial policy stand.
+    action_log_std: float = -3.9
+    action_log_std_final: float = -2.9
+    action_std_warmup_samples: int = 20_000_000
+    learn_action_std: bool = False  # train log-std as a parameter instead (schedule ignored)
+    standing_init: bool = True  # humanoid: the initial policy mean is the standing action
     learning_rate: float = 2e-5
+    # KL-adaptive learning rate (rl_games style): after each epoch, lr /= 1.5 when the epoch's mean
+    # approx KL > 2 * kl_target, lr *= 1.5 when < kl_target / 2, within [min_lr, max_lr]. 0 = fixed lr.
+    kl_target: float = 0.01
+    min_learning_rate: float = 1e-6
+    max_learning_rate: float = 1e-3
+    # Truncated importance weight (V-trace's rho-bar) on the advantages of samples collected by an older
+    # policy version than the one being updated; the PPO ratio is taken against log-probs recomputed at
+    # the learner under the update's normalizer, so it is exactly 1 at the first minibatch.
+    is_clip: float = 1.0
     gamma: float = 0.99
     gae_lambda: float = 0.95
     clip_ratio: float = 0.2
@@ -168,5 +184,5 @@ class Config:
 
     @property
     def action_std(self) -> float:
-        """Fixed Gaussian action std in normalized action units."""
+        """Initial Gaussian action std in normalized action units."""
         return math.exp(self.ppo.action_log_std)

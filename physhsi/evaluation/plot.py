@@ -1,25 +1,59 @@
-"""Training curves of a run directory as one PNG (rewards, discriminator accuracy, samples/s, success)."""
+"""Training curves of a run directory as one PNG: rewards, discriminator, throughput, episodes and PPO.
+
+Columns an older run's metrics.csv lacks (or never filled) leave their panel saying "no data yet".
+"""
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from physhsi.errors import DataError
 from physhsi.run.metrics_log import read_metrics
 
+# (title, metrics.csv columns, y label), drawn row-major on a grid of PANEL_COLUMNS columns.
 PANELS: tuple[tuple[str, tuple[str, ...], str], ...] = (
     ("rewards (mean per step)", ("task_reward", "style_reward"), ""),
     ("discriminator accuracy", ("disc_acc_demo", "disc_acc_agent"), ""),
+    ("discriminator mean logit", ("disc_demo_logit", "disc_agent_logit"), "logit"),
     ("throughput", ("samples_per_s",), "samples/s"),
-    ("success", ("success_rate", "eval_success"), "rate"),
+    ("episode outcomes", ("success_rate", "fall_rate", "eval_success"), "fraction of episodes"),
+    ("episode length", ("episode_length",), "control steps"),
+    ("episode length (s)", ("episode_length_s",), "s"),
+    ("PPO step", ("approx_kl", "clip_fraction"), ""),
+    ("value function", ("explained_variance",), "explained variance"),
+    ("learning rate", ("learning_rate",), ""),
+    ("action std", ("action_std",), "normalized action units"),
 )
+PANEL_COLUMNS = 3
 
 
 def _has_data(values: list[float]) -> bool:
     return any(not math.isnan(v) for v in values)
+
+
+def _draw_panel(ax: Any, x: np.ndarray, data: dict[str, list[float]], names: tuple[str, ...]) -> bool:
+    """Plots the columns `names` of `data` against `x` [R] on `ax` (NaN cells skipped); returns True if any.
+
+    A panel without any value (columns absent or empty) shows "no data yet" instead.
+    """
+    plotted = False
+    for name in names:
+        ys = data.get(name, [])
+        if _has_data(ys):
+            y = np.asarray(ys)
+            keep = ~np.isnan(y)
+            ax.plot(x[keep], y[keep], label=name, marker="." if keep.sum() < 30 else None)
+            plotted = True
+    ax.grid(alpha=0.3)
+    if plotted:
+        ax.legend(loc="best", fontsize=8)
+    else:
+        ax.text(0.5, 0.5, "no data yet", ha="center", va="center", transform=ax.transAxes, color="gray")
+    return plotted
 
 
 def plot_run(run_dir: str | Path, out: str | Path) -> Path:
@@ -34,24 +68,17 @@ def plot_run(run_dir: str | Path, out: str | Path) -> Path:
     if x_name not in data or not data[x_name]:
         raise DataError(f"{run_dir}: metrics.csv has no rows to plot")
     x = np.asarray(data[x_name])
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7), constrained_layout=True)
-    for ax, (title, names, ylabel) in zip(axes.flat, PANELS, strict=True):
-        plotted = False
-        for name in names:
-            ys = data.get(name, [])
-            if _has_data(ys):
-                y = np.asarray(ys)
-                keep = ~np.isnan(y)
-                ax.plot(x[keep], y[keep], label=name, marker="." if keep.sum() < 30 else None)
-                plotted = True
+    rows = -(-len(PANELS) // PANEL_COLUMNS)
+    fig, axes = plt.subplots(
+        rows, PANEL_COLUMNS, figsize=(5.2 * PANEL_COLUMNS, 3.4 * rows), constrained_layout=True, squeeze=False
+    )
+    for ax in axes.flat[len(PANELS) :]:
+        ax.set_visible(False)
+    for ax, (title, names, ylabel) in zip(axes.flat, PANELS, strict=False):
+        _draw_panel(ax, x, data, names)
         ax.set_title(title)
         ax.set_xlabel(x_name.replace("_", " "))
         ax.set_ylabel(ylabel)
-        ax.grid(alpha=0.3)
-        if plotted:
-            ax.legend(loc="best", fontsize=8)
-        else:
-            ax.text(0.5, 0.5, "no data yet", ha="center", va="center", transform=ax.transAxes, color="gray")
     fig.suptitle(f"physhsi run: {Path(run_dir).resolve().name}")
     target = Path(out)
     target.parent.mkdir(parents=True, exist_ok=True)

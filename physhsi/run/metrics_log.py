@@ -1,7 +1,8 @@
 """An append-only CSV of training scalars in the run directory (`RUN_DIR/metrics.csv`).
 
 One row per progress tick. Columns are fixed by the first row written; later rows may omit columns (empty
-cells) but must not add new ones, so the file stays a plain rectangular CSV that any tool can read.
+cells) but must not add new ones, so the file stays a plain rectangular CSV that any tool can read. (A run
+resumed from an older run directory therefore keeps that run's columns.)
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ from pathlib import Path
 from physhsi.errors import DataError
 
 METRICS_FILE = "metrics.csv"
+# Learner PPO diagnostics, named as in `Learner.update` and the status document's `ppo` section.
+PPO_COLUMNS = ("approx_kl", "clip_fraction", "explained_variance", "learning_rate", "action_std")
 DEFAULT_COLUMNS = (
     "wall_s",
     "samples_received",
@@ -29,6 +32,12 @@ DEFAULT_COLUMNS = (
     "success_rate",
     "actors_alive",
     "eval_success",
+    "episode_length",  # mean control steps of the episodes in the last update
+    "episode_length_s",  # the same in seconds
+    "fall_rate",  # fraction of those episodes that ended by termination (failure)
+    "disc_demo_logit",  # mean discriminator logit on demo / agent samples
+    "disc_agent_logit",
+    *PPO_COLUMNS,
 )
 
 

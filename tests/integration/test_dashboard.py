@@ -150,6 +150,9 @@ def test_dashboard_shows_live_training(trained: LearnerService, repo_root: Path,
         assert all(int(n) >= 2 for n in points[cid].values()), (cid, points[cid])
     assert status["episodes"]["finished"] > 0 and int(points["chart-success"]["success_rate"]) >= 1
     assert int(points["chart-success"]["eval_success"]) >= 1
+    # the learner's diagnostics, under their Learner.update names (every update reports them)
+    for cid in ("chart-logits", "chart-ppo", "chart-value", "chart-lr", "chart-std"):
+        assert all(int(n) >= 1 for n in points[cid].values()), (cid, points[cid])
     assert [row[:3] for row in dom.rows] == [["actor-0", status["actors"][0]["host"], "2"]]
     assert dom.rows[0][3] == "inc-dash"
     shot = artifacts / "dashboard.png"

@@ -39,6 +39,11 @@ def test_fragment_has_the_contract_shapes(envs) -> None:  # type: ignore[no-unty
     assert done.sum(axis=0).min() >= 1
     assert frag.timeout_obs.shape[0] == frag.timeouts.sum()
     assert len(frag.episode_returns) == done.sum() == len(frag.episode_successes)
+    # lengths in control steps (15-step episodes, counted from the reset); falls mark terminations
+    assert len(frag.episode_lengths) == done.sum() and frag.episode_lengths.dtype == np.int32
+    assert frag.episode_lengths.min() >= 1 and frag.episode_lengths.max() <= 15
+    assert frag.episode_falls.sum() == frag.terminations.sum()
+    assert np.array_equal(frag.episode_falls, frag.terminations[done].astype(np.float32))
 
 
 def test_loop_refreshes_policy_only_between_fragments(envs) -> None:  # type: ignore[no-untyped-def]
@@ -66,6 +71,10 @@ def test_loop_refreshes_policy_only_between_fragments(envs) -> None:  # type: ig
     # consecutive fragments chain: each starts where the previous ended
     for a, b in itertools.pairwise(got):
         assert np.array_equal(a.obs[-1], b.obs[0])
+    # episode lengths count across fragment boundaries: a 15-step episode timing out in the 4th
+    # 4-step fragment is 15 steps long, not 3
+    timed_out = np.concatenate([f.episode_lengths[f.episode_falls == 0] for f in got])
+    assert len(timed_out) and np.all(timed_out == 15)
 
 
 def test_same_seed_same_fragment() -> None:

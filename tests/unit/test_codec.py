@@ -41,7 +41,7 @@ def test_fragment_round_trip_is_exact(rng: np.random.Generator) -> None:
         "sit",
     )
     for name in ("obs", "amp_obs", "actions", "logp", "task_rewards", "terminations", "timeouts", "timeout_obs",
-                 "episode_returns", "episode_successes"):  # fmt: skip
+                 "episode_returns", "episode_successes", "episode_lengths", "episode_falls"):  # fmt: skip
         a, b = getattr(frag, name), getattr(back, name)
         assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b), name
     assert back.obs.flags.writeable
@@ -153,3 +153,62 @@ def test_weights_round_trip_any_byte_order(rng: np.random.Generator) -> None:
     msg.tensors.add(name="a").tensor.CopyFrom(msg.tensors[0].tensor)
     with pytest.raises(DataError, match="repeated"):
         decode_weights(msg)
+
+
+def _with_episode_stats(frag: Fragment) -> Fragment:
+    """Returns `frag` with episode lengths [E] int32 and falls [E] 0/1 matching its finished episodes."""
+    e = len(frag.episode_returns)
+    lengths = np.arange(1, e + 1, dtype=np.int32) * 7
+    falls = (np.arange(e) % 2).astype(np.float32)
+    return Fragment(**{**vars(frag), "episode_lengths": lengths, "episode_falls": falls})
+
+
+def test_episode_lengths_and_falls_round_trip(rng: np.random.Generator) -> None:
+    frag = _with_episode_stats(_frag(rng))
+    assert len(frag.episode_lengths) > 1
+    back = decode_fragment_bytes(encode_fragment(frag).SerializeToString(), OBS, AMP)
+    assert back.episode_lengths.dtype == np.int32 and np.array_equal(
+        back.episode_lengths, frag.episode_lengths
+    )
+    assert back.episode_falls.dtype == np.float32 and np.array_equal(back.episode_falls, frag.episode_falls)
+    msg = encode_fragment(frag)
+    assert msg.episode_stats.lengths.dtype == fragment_pb2.DTYPE_INT32
+
+
+def test_message_without_lengths_and_falls_decodes_to_empty(rng: np.random.Generator) -> None:
+    msg = encode_fragment(_frag(rng))  # an older actor: never sets the two fields
+    msg.episode_stats.ClearField("lengths")
+    msg.episode_stats.ClearField("falls")
+    back = decode_fragment(msg, OBS, AMP)
+    assert back.episode_lengths.shape == (0,) and back.episode_lengths.dtype == np.int32
+    assert back.episode_falls.shape == (0,) and len(back.episode_returns) > 0
+
+
+@pytest.mark.parametrize("wire", ["lengths", "falls"])
+def test_bad_episode_vector_shape_names_the_field(rng: np.random.Generator, wire: str) -> None:
+    frag = _with_episode_stats(_frag(rng))
+    msg = encode_fragment(frag)
+    values = getattr(frag, f"episode_{wire}")
+    encode_tensor(np.stack([values, values]), getattr(msg.episode_stats, wire))  # [2, E], not [E]
+    with pytest.raises(DataError, match=rf"'episode_stats\.{wire}'.*\[E\] vector.*shape \[2, "):
+        decode_fragment(msg, OBS, AMP)
+    encode_tensor(values[:-1], getattr(msg.episode_stats, wire))  # [E-1]: one per episode is required
+    with pytest.raises(DataError, match=rf"'episode_{wire}': expected shape \[{len(values)}\]"):
+        decode_fragment(msg, OBS, AMP)
+
+
+def test_episode_vector_dtypes_and_values_are_checked(rng: np.random.Generator) -> None:
+    frag = _with_episode_stats(_frag(rng))
+    msg = encode_fragment(frag)
+    encode_tensor(frag.episode_lengths.astype(np.float32), msg.episode_stats.lengths)
+    with pytest.raises(DataError, match=r"'episode_stats\.lengths'.*DTYPE_INT32.*DTYPE_FLOAT32"):
+        decode_fragment(msg, OBS, AMP)
+    encode_tensor(np.zeros_like(frag.episode_lengths), msg.episode_stats.lengths)
+    with pytest.raises(DataError, match=r"'episode_lengths'.*>= 1"):
+        decode_fragment(msg, OBS, AMP)
+    msg = encode_fragment(frag)
+    encode_tensor(frag.episode_falls + 2.0, msg.episode_stats.falls)
+    with pytest.raises(DataError, match=r"'episode_falls'.*\[0, 1\]"):
+        decode_fragment(msg, OBS, AMP)
+    with pytest.raises(DataError, match=r"'episode_lengths'.*integer"):
+        encode_fragment(Fragment(**{**vars(frag), "episode_lengths": frag.episode_lengths + 0.5}))

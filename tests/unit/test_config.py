@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import pytest
@@ -22,7 +23,8 @@ def test_defaults_follow_the_paper() -> None:
     assert cfg.ppo.policy_hidden == (1024, 512)
     assert cfg.amp.task_reward_weight == 0.5 and cfg.amp.style_reward_weight == 0.5
     assert cfg.substeps == 4
-    assert cfg.action_std == pytest.approx(0.055, abs=1e-3)
+    assert cfg.action_std == pytest.approx(0.02, abs=1e-3)  # exploration starts low (issue 12) ...
+    assert math.exp(cfg.ppo.action_log_std_final) == pytest.approx(0.055, abs=1e-3)  # ... ends at AMP's
 
 
 def test_file_overrides_merge_with_defaults(tmp_path: Path) -> None:

@@ -45,6 +45,11 @@ def test_valid_fragment_passes() -> None:
         ("timeout_obs", np.zeros((0, 5), np.float32), "'timeout_obs': expected shape [1, 5]"),
         ("task_rewards", np.full((4, 3), np.nan, np.float32), "'task_rewards': contains NaN"),
         ("terminations", np.zeros((4, 3), np.float32), "'terminations': expected dtype bool"),
+        ("episode_lengths", np.ones((2, 1), np.int32), "'episode_lengths': expected shape [2] (or [0])"),
+        ("episode_lengths", np.array([3.0, 4.0]), "'episode_lengths': expected integers >= 1"),
+        ("episode_lengths", np.array([3, 0], np.int32), "'episode_lengths': expected integers >= 1"),
+        ("episode_falls", np.array([0.0, 2.0], np.float32), "'episode_falls': values must lie in [0, 1]"),
+        ("episode_falls", np.array([np.nan], np.float32), "'episode_falls': expected finite numbers"),
     ],
 )
 def test_invalid_fields_are_named(field: str, value: np.ndarray, message: str) -> None:

@@ -228,3 +228,18 @@ def test_checkpoint_never_stores_the_shared_token(tmp_path: Path) -> None:
     payload = torch.load(path, weights_only=True)
     assert "s3cret" not in payload["config_yaml"]
     assert b"s3cret" not in path.read_bytes()
+
+
+def test_update_reports_episode_length_fall_rate_and_explained_variance() -> None:
+    learner = new_learner()
+    stats = [(np.array([10, 20], np.int32), np.array([1.0, 0.0], np.float32)),
+             (np.array([30, 40], np.int32), np.array([0.0, 0.0], np.float32))]  # fmt: skip
+    for seq, (lengths, falls) in enumerate(stats):
+        frag = make_fragment(learner, seq=seq, seed=seq)
+        learner.ingest(Fragment(**{**vars(frag), "episode_lengths": lengths, "episode_falls": falls}))
+    metrics = learner.update()
+    assert metrics["episode_length"] == 25.0 and metrics["fall_rate"] == 0.25
+    assert metrics["episode_length_s"] == pytest.approx(25.0 / learner.cfg.env.control_hz)
+    assert math.isfinite(metrics["explained_variance"]) and metrics["explained_variance"] <= 1.0
+    later = train(learner, 1, seq0=2)[0]  # fragments of an older actor (no lengths/falls)
+    assert "fall_rate" not in later and "episode_length" not in later and "explained_variance" in later

@@ -64,3 +64,82 @@ def test_plot_writes_a_png_with_curves(tmp_path: Path, capsys: pytest.CaptureFix
 def test_plot_of_missing_run_is_one_line_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["plot", str(tmp_path / "absent")]) == 2
     assert "no metrics file" in capsys.readouterr().err
+
+
+NEW_COLUMNS = ("episode_length", "episode_length_s", "fall_rate", "disc_demo_logit", "disc_agent_logit",
+               "approx_kl", "clip_fraction", "explained_variance", "learning_rate", "action_std")  # fmt: skip
+
+
+def _status_doc(i: int) -> dict[str, object]:
+    """A status document (the driver's input) whose learner reports every training diagnostic."""
+    return {
+        "samples": {"received": 1200 * i, "trained": 1000 * i, "per_second_10s": 500.0},
+        "weight_version": i,
+        "updates": i,
+        "rewards": {"task_mean": 0.1 * i, "style_mean": 0.5},
+        "discriminator": {
+            "demo_accuracy": 0.9,
+            "agent_accuracy": 0.7,
+            "demo_logit": 1.0 + 0.1 * i,
+            "agent_logit": -1.0 - 0.1 * i,
+        },
+        "episodes": {
+            "return_mean": 3.0,
+            "success_rate": 0.02 * i,
+            "episode_length": 60.0 + i,
+            "episode_length_s": (60.0 + i) / 30,
+            "fall_rate": 0.5 - 0.02 * i,
+        },
+        "ppo": {
+            "approx_kl": 0.01,
+            "clip_fraction": 0.1 + 0.01 * i,
+            "explained_variance": 0.04 * i,
+            "learning_rate": 2e-5,
+            "action_std": 0.05,
+        },
+        "eval": {"success_rate": None},
+    }
+
+
+def _panel_pixels(img: np.ndarray) -> int:
+    """Returns how many pixels carry matplotlib's first curve colour (blue C0 = #1f77b4)."""
+    return int((np.abs(img.astype(int) - [31, 119, 180]).sum(axis=-1) < 40).sum())
+
+
+def test_driver_rows_fill_the_new_columns_and_the_plot_draws_them(tmp_path: Path) -> None:
+    from learner.driver import _metrics_row
+    from physhsi.evaluation.plot import PANELS, plot_run
+
+    log = MetricsLog(tmp_path)
+    for i in range(12):
+        log.append(_metrics_row(_status_doc(i), float(i), 2))
+    data = read_metrics(tmp_path)
+    for name in NEW_COLUMNS:
+        assert name in data and not any(math.isnan(v) for v in data[name]), name
+    assert data["fall_rate"][3] == pytest.approx(0.44) and data["learning_rate"][0] == pytest.approx(2e-5)
+    plotted = {n for _, names, _ in PANELS for n in names}
+    assert set(NEW_COLUMNS) <= plotted
+    img = np.asarray(Image.open(plot_run(tmp_path, tmp_path / "new.png")).convert("RGB"))
+    assert img.shape[0] > 600 and _panel_pixels(img) > 1000  # eleven panels, every one with a blue curve
+
+
+def test_plot_of_an_old_csv_without_the_new_columns(tmp_path: Path) -> None:
+    from learner.driver import _metrics_row
+    from physhsi.evaluation.plot import plot_run
+
+    old_columns = (
+        "wall_s",
+        "samples_trained",
+        "task_reward",
+        "style_reward",
+        "disc_acc_demo",
+        "success_rate",
+    )
+    log = MetricsLog(tmp_path, columns=old_columns)  # a run written before the new columns existed
+    for i in range(10):
+        doc = _status_doc(i)
+        doc.pop("ppo")  # and by an older learner without the section
+        log.append(_metrics_row(doc, float(i), 1))
+    assert set(read_metrics(tmp_path)) == set(old_columns)
+    img = np.asarray(Image.open(plot_run(tmp_path, tmp_path / "old.png")).convert("RGB"))
+    assert img.shape[0] > 600 and _panel_pixels(img) > 200

@@ -66,7 +66,8 @@ def test_accepted_fragments_feed_the_episodes_section() -> None:
     tracker.accepted("a1", 16, 0, 0.5, np.array([8.0], np.float32), np.array([1.0], np.float32))
     doc = _status(tracker)
     assert doc["schema_version"] == STATUS_SCHEMA_VERSION == 2
-    assert doc["episodes"] == {"finished": 3, "window": 3, "return_mean": 4.0, "success_rate": 2 / 3}
+    assert doc["episodes"] == {"finished": 3, "window": 3, "return_mean": 4.0, "success_rate": 2 / 3,
+                               "episode_length": None, "episode_length_s": None, "fall_rate": None}  # fmt: skip
 
 
 def test_eval_field_is_null_until_reported_then_latest_wins() -> None:
@@ -124,8 +125,10 @@ def test_history_point_is_a_subset_of_the_status_document() -> None:
     point, doc = tracker.history()[-1], _status(tracker)
     expected = {"time", "weight_version", "updates", "samples.received", "samples.trained",
                 "samples.per_second_10s", "rewards.task_mean", "rewards.style_mean",
-                "discriminator.demo_accuracy", "discriminator.agent_accuracy", "episodes.success_rate",
-                "eval.success_rate"}  # fmt: skip
+                "discriminator.demo_accuracy", "discriminator.agent_accuracy", "discriminator.demo_logit",
+                "discriminator.agent_logit", "episodes.success_rate", "episodes.episode_length",
+                "episodes.episode_length_s", "episodes.fall_rate", "ppo.approx_kl", "ppo.clip_fraction",
+                "ppo.explained_variance", "ppo.learning_rate", "ppo.action_std", "eval.success_rate"}  # fmt: skip
     assert _paths(point) == expected and _paths(point) - {"time"} <= _paths(doc)
     for path in expected - {"time"}:
         assert _lookup(point, path) == _lookup(doc, path), path  # same clock, nothing happened between
@@ -147,7 +150,7 @@ def test_dashboard_reads_fields_the_status_document_has() -> None:
     doc = _status(tracker)
     for path in ("samples.received", "rewards.task_mean", "rewards.style_mean", "discriminator.demo_accuracy",
                  "discriminator.agent_accuracy", "samples.per_second_10s", "episodes.success_rate",
-                 "eval.success_rate"):  # fmt: skip
+                 "eval.success_rate", *NEW_STATUS_PATHS):  # fmt: skip
         assert f'"{path}"' in page and path in _paths(doc), path
     actor_fields = ("id", "host", "envs", "incarnation", "samples_per_second", "policy_lag", "rejects",
                     "restarts", "last_seen_age_s", "stale")  # fmt: skip
@@ -158,3 +161,58 @@ def test_dashboard_reads_fields_the_status_document_has() -> None:
     row = build_status(tracker, control, weight_version=0, queue_depth=0, queue_capacity=1,
                        stale_after=10.0)["actors"][0]  # fmt: skip
     assert set(actor_fields) <= set(row)
+
+
+# Status fields carrying the learner's training diagnostics, and the `Learner.update` key behind each.
+NEW_STATUS_PATHS = {
+    "episodes.episode_length": "episode_length",
+    "episodes.episode_length_s": "episode_length_s",
+    "episodes.fall_rate": "fall_rate",
+    "discriminator.demo_logit": "disc_demo_logit",
+    "discriminator.agent_logit": "disc_agent_logit",
+    "ppo.approx_kl": "approx_kl",
+    "ppo.clip_fraction": "clip_fraction",
+    "ppo.explained_variance": "explained_variance",
+    "ppo.learning_rate": "learning_rate",
+    "ppo.action_std": "action_std",
+}
+
+
+def test_status_carries_the_training_diagnostics_of_the_last_update() -> None:
+    tracker = StatusTracker(Clock())
+    doc = _status(tracker)
+    assert all(_lookup(doc, path) is None for path in NEW_STATUS_PATHS)  # before any update: null
+    metrics = {key: 0.125 * (i + 1) for i, key in enumerate(NEW_STATUS_PATHS.values())}
+    tracker.updated({**metrics, "disc_demo_acc": 0.8, "disc_agent_acc": 0.6, "batch_samples": 64.0}, 64)
+    doc = _status(tracker)
+    for path, key in NEW_STATUS_PATHS.items():
+        assert _lookup(doc, path) == metrics[key], path
+    assert doc["last_update"]["fall_rate"] == metrics["fall_rate"]
+    point = tracker.history()[-1]
+    for path in NEW_STATUS_PATHS:
+        assert _lookup(point, path) == _lookup(doc, path), path
+
+
+def test_status_of_a_learner_without_the_new_metrics_shows_null() -> None:
+    tracker = StatusTracker(Clock())
+    tracker.updated({"task_reward": 0.2, "approx_kl": 0.01, "batch_samples": 8.0}, 8)  # an older core
+    doc = _status(tracker)
+    assert doc["ppo"]["approx_kl"] == 0.01 and doc["ppo"]["learning_rate"] is None
+    assert doc["episodes"]["fall_rate"] is None and doc["episodes"]["episode_length"] is None
+
+
+def test_status_table_shows_the_diagnostics_and_tolerates_an_old_document() -> None:
+    from physhsi.cli.status_cmd import format_status
+
+    tracker = StatusTracker(Clock())
+    tracker.updated({"approx_kl": 0.0125, "fall_rate": 0.25, "episode_length": 90.0, "episode_length_s": 3.0,
+                     "disc_demo_logit": 1.5, "batch_samples": 8.0}, 8)  # fmt: skip
+    doc = _status(tracker)
+    text = format_status(doc)
+    assert "approx_kl=0.0125" in text and "learning_rate=-" in text and "fall_rate 0.25" in text
+    assert "length 90 steps (3 s)" in text and "disc logit demo 1.5 agent -" in text
+    doc.pop("ppo")  # a schema-2 document from before these fields
+    for key in ("episode_length", "episode_length_s", "fall_rate"):
+        doc["episodes"].pop(key)
+    old = format_status(doc)
+    assert "approx_kl=-" in old and "fall_rate -" in old

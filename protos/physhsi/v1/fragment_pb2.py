@@ -24,19 +24,19 @@ _sym_db = _symbol_database.Default()
 
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n protos/physhsi/v1/fragment.proto\x12\nphyshsi.v1\"G\n\x06Tensor\x12 \n\x05\x64type\x18\x01 \x01(\x0e\x32\x11.physhsi.v1.DType\x12\r\n\x05shape\x18\x02 \x03(\x03\x12\x0c\n\x04\x64\x61ta\x18\x03 \x01(\x0c\"Z\n\x0c\x45pisodeStats\x12#\n\x07returns\x18\x01 \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12%\n\tsuccesses\x18\x02 \x01(\x0b\x32\x12.physhsi.v1.Tensor\"\xe7\x03\n\x12TrajectoryFragment\x12\x16\n\x0eschema_version\x18\x01 \x01(\r\x12\x10\n\x08\x61\x63tor_id\x18\x02 \x01(\t\x12\x13\n\x0bincarnation\x18\x03 \x01(\t\x12\x0b\n\x03seq\x18\x04 \x01(\x04\x12\x16\n\x0epolicy_version\x18\x05 \x01(\x03\x12\x0c\n\x04task\x18\x06 \x01(\t\x12\x1f\n\x03obs\x18\x07 \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12#\n\x07\x61mp_obs\x18\x08 \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12#\n\x07\x61\x63tions\x18\t \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12 \n\x04logp\x18\n \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12(\n\x0ctask_rewards\x18\x0b \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12(\n\x0cterminations\x18\x0c \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12$\n\x08timeouts\x18\r \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12\'\n\x0btimeout_obs\x18\x0e \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12/\n\repisode_stats\x18\x0f \x01(\x0b\x32\x18.physhsi.v1.EpisodeStats*\x9a\x01\n\x05\x44Type\x12\x15\n\x11\x44TYPE_UNSPECIFIED\x10\x00\x12\x11\n\rDTYPE_FLOAT32\x10\x01\x12\x11\n\rDTYPE_FLOAT64\x10\x02\x12\x11\n\rDTYPE_FLOAT16\x10\x03\x12\x0f\n\x0b\x44TYPE_INT32\x10\x04\x12\x0f\n\x0b\x44TYPE_INT64\x10\x05\x12\x0f\n\x0b\x44TYPE_UINT8\x10\x06\x12\x0e\n\nDTYPE_BOOL\x10\x07\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n protos/physhsi/v1/fragment.proto\x12\nphyshsi.v1\"G\n\x06Tensor\x12 \n\x05\x64type\x18\x01 \x01(\x0e\x32\x11.physhsi.v1.DType\x12\r\n\x05shape\x18\x02 \x03(\x03\x12\x0c\n\x04\x64\x61ta\x18\x03 \x01(\x0c\"\xa2\x01\n\x0c\x45pisodeStats\x12#\n\x07returns\x18\x01 \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12%\n\tsuccesses\x18\x02 \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12#\n\x07lengths\x18\x03 \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12!\n\x05\x66\x61lls\x18\x04 \x01(\x0b\x32\x12.physhsi.v1.Tensor\"\xe7\x03\n\x12TrajectoryFragment\x12\x16\n\x0eschema_version\x18\x01 \x01(\r\x12\x10\n\x08\x61\x63tor_id\x18\x02 \x01(\t\x12\x13\n\x0bincarnation\x18\x03 \x01(\t\x12\x0b\n\x03seq\x18\x04 \x01(\x04\x12\x16\n\x0epolicy_version\x18\x05 \x01(\x03\x12\x0c\n\x04task\x18\x06 \x01(\t\x12\x1f\n\x03obs\x18\x07 \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12#\n\x07\x61mp_obs\x18\x08 \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12#\n\x07\x61\x63tions\x18\t \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12 \n\x04logp\x18\n \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12(\n\x0ctask_rewards\x18\x0b \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12(\n\x0cterminations\x18\x0c \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12$\n\x08timeouts\x18\r \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12\'\n\x0btimeout_obs\x18\x0e \x01(\x0b\x32\x12.physhsi.v1.Tensor\x12/\n\repisode_stats\x18\x0f \x01(\x0b\x32\x18.physhsi.v1.EpisodeStats*\x9a\x01\n\x05\x44Type\x12\x15\n\x11\x44TYPE_UNSPECIFIED\x10\x00\x12\x11\n\rDTYPE_FLOAT32\x10\x01\x12\x11\n\rDTYPE_FLOAT64\x10\x02\x12\x11\n\rDTYPE_FLOAT16\x10\x03\x12\x0f\n\x0b\x44TYPE_INT32\x10\x04\x12\x0f\n\x0b\x44TYPE_INT64\x10\x05\x12\x0f\n\x0b\x44TYPE_UINT8\x10\x06\x12\x0e\n\nDTYPE_BOOL\x10\x07\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
 _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'protos.physhsi.v1.fragment_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
-  _globals['_DTYPE']._serialized_start=704
-  _globals['_DTYPE']._serialized_end=858
+  _globals['_DTYPE']._serialized_start=777
+  _globals['_DTYPE']._serialized_end=931
   _globals['_TENSOR']._serialized_start=48
   _globals['_TENSOR']._serialized_end=119
-  _globals['_EPISODESTATS']._serialized_start=121
-  _globals['_EPISODESTATS']._serialized_end=211
-  _globals['_TRAJECTORYFRAGMENT']._serialized_start=214
-  _globals['_TRAJECTORYFRAGMENT']._serialized_end=701
+  _globals['_EPISODESTATS']._serialized_start=122
+  _globals['_EPISODESTATS']._serialized_end=284
+  _globals['_TRAJECTORYFRAGMENT']._serialized_start=287
+  _globals['_TRAJECTORYFRAGMENT']._serialized_end=774
 # @@protoc_insertion_point(module_scope)

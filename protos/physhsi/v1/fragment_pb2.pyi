@@ -37,12 +37,16 @@ class Tensor(_message.Message):
     def __init__(self, dtype: _Optional[_Union[DType, str]] = ..., shape: _Optional[_Iterable[int]] = ..., data: _Optional[bytes] = ...) -> None: ...
 
 class EpisodeStats(_message.Message):
-    __slots__ = ("returns", "successes")
+    __slots__ = ("returns", "successes", "lengths", "falls")
     RETURNS_FIELD_NUMBER: _ClassVar[int]
     SUCCESSES_FIELD_NUMBER: _ClassVar[int]
+    LENGTHS_FIELD_NUMBER: _ClassVar[int]
+    FALLS_FIELD_NUMBER: _ClassVar[int]
     returns: Tensor
     successes: Tensor
-    def __init__(self, returns: _Optional[_Union[Tensor, _Mapping]] = ..., successes: _Optional[_Union[Tensor, _Mapping]] = ...) -> None: ...
+    lengths: Tensor
+    falls: Tensor
+    def __init__(self, returns: _Optional[_Union[Tensor, _Mapping]] = ..., successes: _Optional[_Union[Tensor, _Mapping]] = ..., lengths: _Optional[_Union[Tensor, _Mapping]] = ..., falls: _Optional[_Union[Tensor, _Mapping]] = ...) -> None: ...
 
 class TrajectoryFragment(_message.Message):
     __slots__ = ("schema_version", "actor_id", "incarnation", "seq", "policy_version", "task", "obs", "amp_obs", "actions", "logp", "task_rewards", "terminations", "timeouts", "timeout_obs", "episode_stats")
