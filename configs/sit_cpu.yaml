@@ -1,23 +1,29 @@
-# Sit, tuned for one hour on a 2-core CPU machine (issue 9's learning result; see docs/results.md).
+# Sit, tuned for <= 2 hours on a 2-core CPU machine (issue 12; results in docs/results.md).
 # Smaller networks than the paper's {1024, 512} so an update (PPO + discriminator) costs seconds, not
 # minutes; more envs per actor because batched stepping amortizes the per-step overhead; a distance
 # curriculum (objects 1-4 m away instead of 1-10 m) so early episodes reach the chair. Evaluation still
 # uses the paper protocol (1-10 m, held-out objects).
+# Issue 12's mechanism fixes are defaults now (schema.py): the policy starts at the standing action,
+# exploration noise rises from std 0.02 to 0.055, old log-probs are recomputed at the learner with
+# truncated importance weights for stale fragments, and the learning rate adapts to a KL of 0.01.
 name: sit_cpu
 task:
   name: sit
 env:
   max_object_distance: 4.0
-  rsi_prob: 0.5
+  rsi_prob: 0.9  # paper section 6: (nearly) every episode starts from a dataset frame
 ppo:
   policy_hidden: [512, 256]
   value_hidden: [512, 256]
   learning_rate: 5.0e-5
+  min_learning_rate: 1.0e-5
+  max_learning_rate: 3.0e-4
+  action_std_warmup_samples: 8000000
   horizon: 32
   minibatch_size: 2048
   epochs: 4
   batch_samples: 8192
-  max_policy_lag: 3
+  max_policy_lag: 2
 amp:
   disc_hidden: [256, 128]
   demo_batch_size: 512

@@ -25,8 +25,11 @@ from physhsi.envs.scene_model import SceneTemplate, object_bbox
 from physhsi.envs.tasks import TaskSpec, episode_steps
 from physhsi.errors import DataError
 from physhsi.humanoid import constants as C
+from physhsi.scene.objects import HIP_ABOVE_SURFACE
 
 CLEARANCE = 0.6  # m, minimum horizontal gap between the root and the object's bounding circle at reset
+PENETRATION_TOL = 0.02  # m, deepest character-object contact a re-seated reference start may have
+RESEAT_LIFTS = (0.0, 0.02, 0.04, 0.06)  # m, lifts tried before a penetrating reference start is rejected
 
 
 @dataclass(frozen=True)
@@ -35,7 +38,9 @@ class ReferenceState:
 
     root_angvel is world frame. obj_pos/obj_quat place the object frame origin (None = random placement);
     amp_history [H-1, 114] are the state features of the preceding frames, oldest first (None = repeat
-    the first state).
+    the first state). anchor [3] is the world position of the clip object's contact surface point (the
+    seat or mattress point under the hips); when given, the env's own object is placed so that ITS
+    surface point lies under the same spot and the character is shifted vertically to its real height.
     """
 
     root_pos: np.ndarray
@@ -47,6 +52,7 @@ class ReferenceState:
     obj_pos: np.ndarray | None = None
     obj_quat: np.ndarray | None = None
     amp_history: np.ndarray | None = None
+    anchor: np.ndarray | None = None
 
 
 ResetStateSampler = Callable[[np.random.Generator], ReferenceState]
@@ -117,6 +123,7 @@ class EnvCore:
         self.amp_history: np.ndarray | None = None
         self.schedule = P.draw_schedule(self.perturb, self.max_steps, self.rng)
         self.object_moved = False
+        self.rejected_starts = 0  # reference starts that penetrated the object even when lifted
 
     # -- slots ------------------------------------------------------------------------------------------
     def _get_slot(self, k: int) -> _Slot:
@@ -164,7 +171,18 @@ class EnvCore:
             use_rsi = self.sampler is not None and rng.random() < self.cfg.env.rsi_prob
         ref = self.sampler(rng) if (use_rsi and self.sampler is not None) else None
         self._set_character(ref)
-        if ref is not None and ref.obj_pos is not None:
+        if (
+            ref is not None
+            and ref.anchor is not None
+            and ref.obj_pos is not None
+            and not self.task.free_object
+        ):
+            if not self._reseat(ref):
+                self.rejected_starts += 1
+                ref = None
+                self._set_character(None)
+                self._place_object_randomly(center=np.asarray(slot.data.qpos[0:3]))
+        elif ref is not None and ref.obj_pos is not None:
             quat = ref.obj_quat if ref.obj_quat is not None else geo.quat_identity()
             self._place_object(np.asarray(ref.obj_pos, float), np.asarray(quat, float))
         else:
@@ -195,6 +213,38 @@ class EnvCore:
         d.qvel[0:3] = ref.root_linvel
         d.qvel[3:6] = geo.quat_rotate_inv(q, np.asarray(ref.root_angvel, float))  # free joint: local frame
         d.qvel[C.DOF_QVEL] = ref.dof_vel
+
+    def _reseat(self, ref: ReferenceState) -> bool:
+        """Places the env's object under the clip's contact anchor and lifts the character onto its real
+        surface; returns False when every lift in RESEAT_LIFTS still penetrates the object."""
+        assert ref.anchor is not None and ref.obj_pos is not None
+        quat = geo.quat_normalize(
+            np.asarray(ref.obj_quat if ref.obj_quat is not None else geo.quat_identity())
+        )
+        surface_local = self.obj_targets_local[0] - np.array([0.0, 0.0, HIP_ABOVE_SURFACE])
+        offset = geo.quat_rotate(quat, surface_local)
+        anchor = np.asarray(ref.anchor, float)
+        self._place_object(np.array([anchor[0] - offset[0], anchor[1] - offset[1], 0.0]), quat)
+        base_z = float(ref.root_pos[2]) + offset[2] - anchor[2]
+        for lift in RESEAT_LIFTS:
+            self.data.qpos[2] = base_z + lift
+            mujoco.mj_forward(self.model, self.data)
+            if self.object_penetration() <= PENETRATION_TOL:
+                return True
+        return False
+
+    def object_penetration(self) -> float:
+        """Returns the deepest penetration (m, >= 0) between any character geom and the object (after
+        mj_forward or mj_step)."""
+        m, d = self.model, self.data
+        obj = self.slot.template.layout.object_body  # type: ignore[union-attr]
+        if d.ncon == 0:
+            return 0.0
+        con = d.contact
+        b1, b2 = m.geom_bodyid[con.geom1], m.geom_bodyid[con.geom2]
+        human1, human2 = (b1 >= 1) & (b1 <= C.NUM_BODIES), (b2 >= 1) & (b2 <= C.NUM_BODIES)
+        pair = (human1 & (b2 == obj)) | (human2 & (b1 == obj))
+        return float(max(0.0, -con.dist[pair].min())) if pair.any() else 0.0
 
     def _place_object(self, pos: np.ndarray, quat: np.ndarray) -> None:
         lay, m, d = self.slot.template.layout, self.model, self.data  # type: ignore[union-attr]

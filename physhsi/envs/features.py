@@ -5,7 +5,7 @@ State s_t (paper section 4; AMP 105-D humanoid observation + object pose), float
 | slice            | dims | content                                                                     |
 |------------------|------|-----------------------------------------------------------------------------|
 | ROOT_HEIGHT      | 1    | root (pelvis) height z, m                                                   |
-| ROOT_ROT         | 6    | root rotation tan-norm, WORLD frame                                         |
+| ROOT_ROT         | 6    | root rotation tan-norm, HEADING frame (tilt only; see below)                |
 | ROOT_LINVEL      | 3    | root linear velocity, heading frame, m/s                                    |
 | ROOT_ANGVEL      | 3    | root angular velocity, heading frame, rad/s                                 |
 | JOINT_ROT        | 52   | per joint in JOINTS order: sphere -> tan-norm of Rx@Ry@Rz (6), hinge -> angle |
@@ -15,6 +15,12 @@ State s_t (paper section 4; AMP 105-D humanoid observation + object pose), float
 | OBJ_ROT          | 6    | object rotation tan-norm, heading frame                                     |
 
 The heading frame is the yaw-only frame of the root at the root position (x forward, z up).
+
+Departure from the paper's text: the root rotation is expressed in the heading frame, as the public AMP
+task code does (`localRootObs`), not in the world frame. In the world frame it encodes the absolute yaw,
+which default resets draw uniformly while demo clips concentrate in a few headings, so the
+discriminator could separate agent from demo by heading alone (issue 12 measured 63% of demo frames in
+one 45-degree heading bin). Nothing in the task depends on absolute yaw: the goal is root-relative.
 
 Goal features g_t (all positions are relative to the root and rotated into its heading frame, m):
 
@@ -143,7 +149,7 @@ def state_features(
     inv = geo.heading_quat_inv(root_quat)
     out = np.empty((n, STATE_DIM), dtype=np.float32)
     out[:, ROOT_HEIGHT] = root_pos[:, 2:3]
-    out[:, ROOT_ROT] = geo.tan_norm(root_quat)
+    out[:, ROOT_ROT] = geo.tan_norm(geo.quat_mul(inv, root_quat))
     out[:, ROOT_LINVEL] = geo.quat_rotate(inv, lin)
     out[:, ROOT_ANGVEL] = geo.quat_rotate(inv, ang)
     out[:, JOINT_ROT] = joint_rotation_features(dof_pos)

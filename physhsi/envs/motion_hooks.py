@@ -11,9 +11,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
+from physhsi import geometry as geo
 from physhsi.config import Config
 from physhsi.envs import features as F
 from physhsi.envs.core import ReferenceState, ResetStateSampler
@@ -27,6 +29,19 @@ BUILTIN_TASK_SKILLS: dict[str, tuple[str, ...]] = {
     "carry": ("idle", "walk", "carry"),
     "carry_weights": ("idle", "walk", "carry"),
 }
+
+
+# The clip-object target whose surface point anchors a re-seated reference start, per task object group.
+ANCHOR_TARGET: dict[str, str] = {"sit": "seat", "lie": "lie_hip"}
+
+
+def clip_anchor(clip: Any, name: str, obj_pos: np.ndarray, obj_quat: np.ndarray) -> np.ndarray | None:
+    """Returns the world position [3] (m) of the clip object's target `name` (a surface point) for the
+    object pose (obj_pos [3], obj_quat [4]); None when the clip's object has no such target."""
+    obj = clip.obj
+    if obj is None or name not in obj.target_names:
+        return None
+    return np.asarray(obj_pos, float) + geo.quat_rotate(np.asarray(obj_quat, float), obj.target(name))
 
 
 def observation_dims(cfg: Config) -> tuple[int, int]:
@@ -68,11 +83,16 @@ def rsi_sampler(cfg: Config) -> ResetStateSampler | None:
     if cfg.env.rsi_prob <= 0:
         return None
     library = task_motion_library(cfg)
+    anchor_name = ANCHOR_TARGET.get(get_task(cfg.task.name).objects)
 
     def sample(rng: np.random.Generator) -> ReferenceState:
         s = library.sample_reference_states(1, rng)
         has = bool(s.has_object[0])
+        anchor = None
+        if has and anchor_name is not None:
+            anchor = clip_anchor(library.clip(int(s.clip[0])), anchor_name, s.obj_pos[0], s.obj_quat[0])
         return ReferenceState(
+            anchor=anchor,
             root_pos=s.root_pos[0],
             root_quat=s.root_quat[0],
             root_linvel=s.root_linvel[0],

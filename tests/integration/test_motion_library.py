@@ -52,15 +52,10 @@ def test_locomotion_demos_get_random_objects(dataset: Path) -> None:
     np.testing.assert_allclose(np.linalg.norm(rot[:, :3], axis=-1), 1.0, atol=1e-5)
     far = planar > 1.5  # sit clips keep their chair within ~3.3 m; walks get objects 1-10 m away
     assert far.sum() > 100 and planar.max() <= 10.0 + 1e-4 and planar.max() > 7.0
-    # a static object: its world position is the same in all H frames of a window
-    world = []
-    for k in range(3):
-        s = obs[:, k]
-        yaw = np.arctan2(s[:, F.ROOT_ROT.start + 1], s[:, F.ROOT_ROT.start])  # heading of root x axis
-        c, sn = np.cos(yaw), np.sin(yaw)
-        d = s[:, F.OBJ_POS]
-        world.append(np.stack([c * d[:, 0] - sn * d[:, 1], sn * d[:, 0] + c * d[:, 1]], -1))
-    step = np.linalg.norm(world[2] - world[0], axis=-1)
+    # a static object: its distance from the root changes only by the root motion over the H frames
+    # (the root rotation is heading-local, so the world heading cannot be read back from the state)
+    dist = [np.linalg.norm(obs[:, k, F.OBJ_POS.start : F.OBJ_POS.start + 2], axis=-1) for k in range(3)]
+    step = np.abs(dist[2] - dist[0])
     assert np.median(step) < 0.2  # relative position changes only by the root motion (<0.1 m / 2 steps)
 
 

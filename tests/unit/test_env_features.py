@@ -59,8 +59,8 @@ def test_yaw_90_velocities_are_in_heading_frame() -> None:
     # moving along world +y while facing +y = moving forward in the heading frame
     np.testing.assert_allclose(s[F.ROOT_LINVEL], [1.5, 0.0, 0.2], atol=1e-6)
     np.testing.assert_allclose(s[F.ROOT_ANGVEL], [0.0, 0.0, 2.0], atol=1e-6)
-    # root rotation stays in the world frame: x axis -> +y, z axis -> +z
-    np.testing.assert_allclose(s[F.ROOT_ROT], [0, 1, 0, 0, 0, 1], atol=1e-6)
+    # root rotation is heading-local (localRootObs): an upright root at any yaw reads as identity
+    np.testing.assert_allclose(s[F.ROOT_ROT], [1, 0, 0, 0, 0, 1], atol=1e-6)
 
 
 def test_key_bodies_relative_to_root_in_heading_frame() -> None:
@@ -161,3 +161,15 @@ def test_closed_form_joint_encoding_matches_quaternions(rng: np.random.Generator
             np.testing.assert_allclose(enc[:, col], dof[:, j.dofs.start])
             col += 1
     assert col == 52
+
+
+def test_root_rotation_is_yaw_invariant_but_keeps_tilt() -> None:
+    pitch = np.array([[np.cos(0.2), 0.0, np.sin(0.2), 0.0]])  # 0.4 rad about the body y axis
+    states = []
+    for yaw in (0.0, 2.0, -2.5):
+        p = _posed(0.0, (0.0, 0.0, 0.89))
+        p["root_quat"] = geo.quat_mul(geo.yaw_quat(np.array([yaw])), pitch)
+        states.append(_state(p)[0])
+    for s in states[1:]:
+        np.testing.assert_allclose(s[F.ROOT_ROT], states[0][F.ROOT_ROT], atol=1e-5)
+    assert abs(states[0][F.ROOT_ROT][2]) > 0.3  # the forward axis tilts down: tilt is still observed
