@@ -53,5 +53,13 @@ $(RLLIB_STAMP): pyproject.toml
 bench-rllib: setup $(RLLIB_STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-osmesa} $(BIN)/python bench/rllib_compare.py $(BENCH_ARGS)
 
+## PPO correctness check against stable-baselines3 on Hopper-v5 (bench/ppo_vs_sb3.py, ~35 min at its defaults).
+## The optional `sb3` extra goes in with --no-deps, so it cannot move torch / gymnasium / numpy; its one other
+## dependency, cloudpickle, comes with ray. The pin is read from pyproject.toml.
+.PHONY: bench-sb3
+bench-sb3: setup
+	@$(BIN)/python -c 'import stable_baselines3' 2>/dev/null || $(BIN)/pip install --quiet --disable-pip-version-check --no-deps "$$(grep -o 'stable-baselines3==[0-9.]*' pyproject.toml)"
+	MUJOCO_GL=$${MUJOCO_GL:-osmesa} $(BIN)/python bench/ppo_vs_sb3.py $(BENCH_ARGS)
+
 clean:
 	rm -rf $(VENV) $(RLLIB_VENV) .pytest_cache .mypy_cache .ruff_cache
