@@ -60,11 +60,15 @@ def carry_success(box: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.n
 
 @dataclass(frozen=True)
 class TrialResult:
-    """One evaluation trial: success, time of first success (s) and precision there (m)."""
+    """One evaluation trial: success, time of first success (s) and precision there (m); `fell` when a
+    failure termination (fall, dropped box) ended it before any success, and `survival_s`, the time until
+    that failure (the trial's time limit when it did not fail; NaN when unknown)."""
 
     success: bool
     time_s: float = math.nan
     precision_m: float = math.nan
+    fell: bool = False
+    survival_s: float = math.nan
 
 
 class FirstSuccessTracker:
@@ -130,6 +134,19 @@ def summarize(results: Sequence[TrialResult]) -> dict[str, Any]:
         "execution_time_s_ci95": [t_lo, t_hi],
         "precision_m": p_mean,
         "precision_m_ci95": [p_lo, p_hi],
+        **_survival(results),
+    }
+
+
+def _survival(results: Sequence[TrialResult]) -> dict[str, Any]:
+    """Returns fall_rate (0-1, Wilson CI) and the mean / median survival_s (s) of trials that report it."""
+    falls = sum(r.fell for r in results)
+    times = [r.survival_s for r in results if not math.isnan(r.survival_s)]
+    return {
+        "fall_rate": falls / len(results) if results else math.nan,
+        "fall_rate_ci95": list(wilson_interval(falls, len(results))),
+        "survival_s": float(np.mean(times)) if times else math.nan,
+        "survival_s_median": float(np.median(times)) if times else math.nan,
     }
 
 

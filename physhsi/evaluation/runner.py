@@ -187,15 +187,23 @@ def run_batch(env: VecEnv, policy: Policy, trial_ids: Sequence[int], seed: int) 
     obs = reset_trials(env, trial_ids, seed)
     tracker = M.FirstSuccessTracker(env.num_envs)
     open_ = np.ones(env.num_envs, bool)
-    for step in range(1, env.cores[0].max_steps + 1):
+    limit = env.cores[0].max_steps
+    fell_at = np.full(env.num_envs, np.nan)
+    for step in range(1, limit + 1):
         result = env.step(policy(obs))
         success, precision = success_and_precision(env.task, env.raw)
         tracker.update(success & open_, precision, step * env.dt)
+        fell_at[open_ & result.terminated & np.isnan(tracker.time_s)] = step * env.dt
         open_ &= ~result.terminated & np.isnan(tracker.time_s)
         if not open_.any():
             break
         obs = result.obs
-    return tracker.results()
+    fell = ~np.isnan(fell_at)
+    survival = np.where(fell, fell_at, limit * env.dt)
+    return [
+        replace(r, fell=bool(f), survival_s=float(s))
+        for r, f, s in zip(tracker.results(), fell, survival, strict=True)
+    ]
 
 
 def run_trials(

@@ -133,3 +133,18 @@ def test_default_reset_protocol_distances_and_scales() -> None:
         obj = core.scene.template.obj
         scale = (raw.bbox_hi[i] - raw.bbox_lo[i]) / (np.asarray(obj.bbox_max) - np.asarray(obj.bbox_min))
         assert np.allclose(scale, scale[0]) and 0.8 <= scale[0] <= 1.2
+
+
+def test_falls_and_survival_time_are_reported() -> None:
+    env = _env("sit", 4, seconds=3.0)
+    stand = C.standing_action()
+
+    def policy(obs: np.ndarray) -> np.ndarray:  # envs 0-1 hold the standing pose, 2-3 go limp at zero
+        out = np.zeros((len(obs), C.NUM_DOFS), np.float32)
+        out[:2] = stand
+        return out
+
+    results = runner.run_batch(env, policy, [0, 1, 2, 3], seed=0)
+    assert [r.fell for r in results] == [False, False, True, True]
+    assert [r.survival_s for r in results[:2]] == [3.0, 3.0]  # the time limit
+    assert all(0.1 < r.survival_s < 2.0 for r in results[2:])  # a zero action falls within ~1 s

@@ -82,3 +82,17 @@ def test_summary_averages_over_successes_only() -> None:
     table = markdown_table("sit", s)
     assert "paper Table 1 (sit)" in table and "90.4" in table and "66.7" in table
     assert "paper Table 2" in markdown_table("sit", s, perturbed=True)
+
+
+def test_summary_reports_falls_and_survival_time() -> None:
+    results = [
+        TrialResult(True, 4.0, 0.1, survival_s=20.0),
+        TrialResult(False, fell=True, survival_s=1.5),
+        TrialResult(False, fell=True, survival_s=2.5),
+        TrialResult(False, survival_s=20.0),
+    ]
+    out = summarize(results)
+    assert out["fall_rate"] == 0.5
+    assert out["survival_s"] == pytest.approx(11.0) and out["survival_s_median"] == pytest.approx(11.25)
+    lo, hi = out["fall_rate_ci95"]
+    assert lo < 0.5 < hi
