@@ -90,25 +90,31 @@ def check_stand(cfg: Config, task: str, envs: int) -> dict[str, dict[str, float]
     return out
 
 
-def check_rsi(cfg: Config, task: str, n: int) -> dict[str, float]:
-    """Returns rejection rate, penetration and post-hold root speed over `n` reference starts."""
+def check_rsi(cfg: Config, task: str, n: int, reseat: bool = True) -> dict[str, float]:
+    """Returns, over `n` reference starts that carry an object anchor (seated / lying frames), the
+    rejection rate, the deepest character-object penetration and the root speed after 0.5 s of holding
+    the reference pose; `reseat=False` places the env's object at the clip's pose unchanged (the old way)."""
     cfg = _with(cfg, "env", rsi_prob=1.0)
     sampler = rsi_sampler(cfg)
-    venv = make_vec_env(task, cfg, 1, seed=3, reset_state_sampler=sampler, auto_reset=False)
+    assert sampler is not None
+    rng = np.random.default_rng(11)
+    refs = [r for r in (sampler(rng) for _ in range(20 * n)) if r.anchor is not None][:n]
+    venv = make_vec_env(task, cfg, 1, seed=3, auto_reset=False)
     core = venv.cores[0]
-    pen, speed, rejected, anchored = [], [], 0, 0
-    for _ in range(n):
+    pen, speed, rejected = [], [], 0
+    for ref in refs:
+        core.sampler = lambda _r, ref=ref: ref if reseat else dataclasses.replace(ref, anchor=None)
+        before = core.rejected_starts
         core.reset(use_rsi=True)
-        rejected += core.rejected_starts
+        rejected += core.rejected_starts - before
         pen.append(core.object_penetration())
         hold = core.data.qpos[C.DOF_QPOS].copy()
         for _ in range(15):  # 0.5 s holding the reference pose with the PD controller
             core.step(hold)
         speed.append(float(np.linalg.norm(core.data.qvel[0:3])))
-        anchored += int(core.obj_targets_local is not None)
     return {
-        "starts": float(n),
-        "rejected_fraction": rejected / n,
+        "anchored_starts": float(len(refs)),
+        "rejected_fraction": rejected / max(1, len(refs)),
         "max_penetration_m": float(np.max(pen)),
         "p90_penetration_m": float(np.quantile(pen, 0.9)),
         "median_root_speed_after_hold": float(np.median(speed)),
@@ -217,15 +223,17 @@ def main() -> None:
     ap.add_argument("--checks", default="stand,rsi,separability")
     ap.add_argument("--out", default="")
     ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--quick", action="store_true", help="fewer envs and starts (make bench)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     cfg = load_config(args.config, args.set)
     results: dict[str, object] = {}
     checks = args.checks.split(",")
     if "stand" in checks:
-        results["stand"] = check_stand(cfg, args.task, args.envs)
+        results["stand"] = check_stand(cfg, args.task, 4 if args.quick else args.envs)
     if "rsi" in checks:
-        results["rsi"] = check_rsi(cfg, args.task, 60)
+        results["rsi_reseated"] = check_rsi(cfg, args.task, 12 if args.quick else 60)
+        results["rsi_clip_pose"] = check_rsi(cfg, args.task, 12 if args.quick else 60, reseat=False)
     if "separability" in checks:
         results["separability"] = check_separability(cfg, args.task)
     print(json.dumps(results, indent=1))

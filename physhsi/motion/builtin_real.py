@@ -49,7 +49,9 @@ class Spec:
 
 
 SPECS: tuple[Spec, ...] = (
-    Spec("walk_cmu_131_01", "bvh/cmu_131_01.bvh", "walk"),
+    # CMU 131_01 ("start, walk, stop") is not used: its retarget holds one foot 0.5-0.8 m up for seconds
+    # with the pelvis down to 0.54 m (seen in FK of the import), which no walking policy should copy.
+    Spec("walk_cmu_143_11", "bvh_cmu/143_11.bvh", "walk", cut=(0.8, 3.8)),
     Spec("walk_amp_humanoid_walk", "poselib/amp_humanoid_walk.npy", "walk"),
     Spec("walk_amp_humanoid_run", "poselib/amp_humanoid_run.npy", "walk"),
     Spec("idle_cmu_143_11", "bvh_cmu/143_11.bvh", "idle", cut=(0.0, 1.4)),

@@ -1,6 +1,6 @@
 builtin_version: 2
 motions:
-- file: walk_cmu_131_01.npz
+- file: walk_cmu_143_11.npz
   weight: 1.0
 - file: walk_amp_humanoid_walk.npz
   weight: 1.0
