@@ -7,6 +7,7 @@ defaults. Unknown keys and wrong types raise `ConfigError` naming the key path a
 from __future__ import annotations
 
 import dataclasses
+import re
 import types
 import typing
 from collections.abc import Mapping, Sequence
@@ -25,6 +26,9 @@ def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", str(tp))
 
 
+_FLOAT_RE = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
+
+
 def _coerce_scalar(tp: type, value: Any, where: str) -> Any:
     """Returns `value` as `tp` (bool/int/float/str), refusing lossy or surprising conversions."""
     if tp is bool:
@@ -36,6 +40,8 @@ def _coerce_scalar(tp: type, value: Any, where: str) -> Any:
     elif tp is float:
         if isinstance(value, int | float) and not isinstance(value, bool):
             return float(value)
+        if isinstance(value, str) and _FLOAT_RE.fullmatch(value.strip()):
+            return float(value)  # YAML 1.1 reads '1e-4' (no dot) as a string; it is a number to a user
     elif tp is str:
         if isinstance(value, str):
             return value

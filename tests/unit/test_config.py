@@ -126,3 +126,10 @@ def test_saved_config_never_holds_the_token(tmp_path: Path) -> None:
     path = save_config(cfg, tmp_path / "config.yaml")
     assert "s3cret" not in path.read_text()
     assert load_config(path).service.token == ""
+
+
+def test_exponent_floats_without_a_dot_are_numbers() -> None:
+    cfg = load_config(overrides=["ppo.learning_rate=1e-4", "ppo.kl_target=2E-2"])
+    assert cfg.ppo.learning_rate == 1e-4 and cfg.ppo.kl_target == 0.02
+    with pytest.raises(ConfigError, match="ppo.learning_rate"):
+        load_config(overrides=["ppo.learning_rate=fast"])
