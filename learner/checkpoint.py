@@ -3,6 +3,11 @@
 A checkpoint is one torch file: {'format', 'config_yaml' (the resolved config), 'learner' (Learner.state_dict)}.
 It is written to a temp file in the same folder, fsynced, renamed over the target and the folder fsynced,
 so a crash leaves either the old or the new file, never a torn one.
+
+A *release* checkpoint (`export_release`) has the same format with only the policy inside 'learner'
+({'nets': the `policy.*` tensors, 'version', 'release': True}): weights and observation normalizer plus the
+config, no optimizer, value, discriminator or buffers. `physhsi eval` / `render` read both kinds; only a
+full checkpoint can be resumed.
 """
 
 from __future__ import annotations
@@ -26,10 +31,26 @@ _NAME = re.compile(r"^ckpt_(\d{8})\.pt$")
 
 def save_checkpoint(learner: Learner, path: str | Path) -> Path:
     """Writes `learner`'s full state and resolved config to `path` atomically; returns the path."""
+    config_yaml = dump_config(without_secrets(learner.cfg))  # a checkpoint may be shared; the token may not
+    return _write({"format": FORMAT, "config_yaml": config_yaml, "learner": learner.state_dict()}, path)
+
+
+def export_release(source: str | Path, target: str | Path) -> Path:
+    """Writes the policy-only release checkpoint of the full checkpoint `source` to `target`; returns it."""
+    payload = read_checkpoint(source)
+    learner = payload["learner"]
+    nets = learner.get("nets") if isinstance(learner, dict) else None
+    if not isinstance(nets, dict) or not any(k.startswith("policy.") for k in nets):
+        raise DataError(f"{source}: checkpoint field 'learner.nets' holds no policy tensors")
+    policy = {k: v.clone() for k, v in nets.items() if k.startswith("policy.")}
+    slim = {"nets": policy, "version": int(learner.get("version", 0)), "release": True}
+    return _write({"format": FORMAT, "config_yaml": payload["config_yaml"], "learner": slim}, target)
+
+
+def _write(payload: dict[str, Any], path: str | Path) -> Path:
+    """Writes a checkpoint payload to `path` atomically (temp file, fsync, rename, fsync the folder)."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    config_yaml = dump_config(without_secrets(learner.cfg))  # a checkpoint may be shared; the token may not
-    payload = {"format": FORMAT, "config_yaml": config_yaml, "learner": learner.state_dict()}
     tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
     try:
         with open(tmp, "wb") as fh:
@@ -79,6 +100,8 @@ def load_learner(
 ) -> Learner:
     """Returns a Learner restored from the checkpoint at `path` (config from the file unless `cfg`)."""
     payload = read_checkpoint(path)
+    if payload["learner"].get("release"):
+        raise DataError(f"{path}: a release checkpoint holds only the policy; resume needs a full one")
     config = cfg if cfg is not None else checkpoint_config(payload, path)
     dims = payload["learner"].get("dims", {})
     try:

@@ -27,6 +27,7 @@ COMMANDS: dict[str, str] = {
     "learner": "physhsi.cli.learner_cmd",
     "actor": "physhsi.cli.actor_cmd",
     "plot": "physhsi.cli.plot_cmd",
+    "export": "physhsi.cli.export_cmd",
     "config": "physhsi.cli.config_cmd",
     "doctor": "physhsi.cli.doctor",
 }
