@@ -65,7 +65,10 @@ class PeriodicEval:
         rate = float(summary["success_rate"])
         self.results.append((str(path), rate))
         self.report(rate, self.trials)
-        log.info("periodic eval of %s: success %.3f over %d trials", path.name, rate, self.trials)
+        log.info(
+            "periodic eval of %s: success %.3f, fall rate %.3f, survival %.1f s over %d trials",
+            path.name, rate, summary["fall_rate"], summary["survival_s"], self.trials,
+        )  # fmt: skip
         return rate
 
     def _run(self) -> None:
