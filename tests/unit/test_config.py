@@ -131,5 +131,5 @@ def test_saved_config_never_holds_the_token(tmp_path: Path) -> None:
 def test_exponent_floats_without_a_dot_are_numbers() -> None:
     cfg = load_config(overrides=["ppo.learning_rate=1e-4", "ppo.kl_target=2E-2"])
     assert cfg.ppo.learning_rate == 1e-4 and cfg.ppo.kl_target == 0.02
-    with pytest.raises(ConfigError, match="ppo.learning_rate"):
+    with pytest.raises(ConfigError, match=r"ppo\.learning_rate"):
         load_config(overrides=["ppo.learning_rate=fast"])
