@@ -29,7 +29,7 @@ from physhsi.motion.library import resample
 FPS = 30.0
 PACKAGE_DIR = Path(__file__).resolve().parents[1] / "data" / "motions"
 DEFAULT_SRC = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "motions"
-BUILTIN_VERSION = 2  # bump when the conversion changes
+BUILTIN_VERSION = 3  # bump when the conversion changes
 
 
 @dataclass(frozen=True)
@@ -105,6 +105,8 @@ def build_clip(spec: Spec, src_dir: Path) -> tuple[MotionClip, dict[str, float]]
         clip = clip.sliced(round(spec.cut[0] * FPS), round(spec.cut[1] * FPS) + 1)
     if spec.reverse:
         clip = reversed_clip(clip)
+    if spec.file.endswith(".bvh"):  # retargeted CMU feet: tilted soles (see placement.flatten_feet)
+        clip, _ = placement.flatten_feet(clip)
     clip = placement.floor_on_standing(clip)
     clip = replace(
         clip, name=spec.name, source=f"{spec.file} (physhsi.motion.builtin_real v{BUILTIN_VERSION})"

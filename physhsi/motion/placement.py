@@ -13,6 +13,7 @@ from dataclasses import replace
 import numpy as np
 
 from physhsi import geometry as geo
+from physhsi.humanoid import constants as C
 from physhsi.motion import skeleton as sk
 from physhsi.motion.clip import MotionClip, ObjectTrack
 
@@ -30,6 +31,45 @@ def standing_mask(clip: MotionClip, frac: float = 0.9) -> np.ndarray:
     """Returns a [T] bool mask of standing frames: pelvis height >= `frac` x its 95th percentile."""
     z = clip.root_pos[:, 2]
     return z >= frac * float(np.quantile(z, 0.95))
+
+
+FLAT_TILT_MIN = np.deg2rad(3.0)  # rad: planted-foot tilt below this is left alone
+PLANTED_SPEED = 0.15  # m/s: a foot slower than this, within PLANTED_HEIGHT of its lowest, is planted
+PLANTED_HEIGHT = 0.03  # m
+
+
+def flatten_feet(clip: MotionClip) -> tuple[MotionClip, dict[str, float]]:
+    """Returns `clip` with a constant ankle correction per foot that makes the sole flat, on average, over
+    the frames where that foot is planted, and the tilts removed (deg) per foot.
+
+    Retargeting maps the source's foot bone onto our foot box, and mocap foot bones point down towards the
+    toes: CMU standing frames came out with soles tilted 10-23 degrees, a pose our PD humanoid cannot hold
+    (it falls in ~1 s). A bone-offset error is constant in the foot's frame, so the correction D (the
+    inverse of the mean planted tilt) right-multiplies the ankle's local rotation in every frame.
+    """
+    pos, quat = sk.fk(clip.root_pos, clip.root_quat, clip.dof_pos)
+    local = sk.dofs_to_local_quats(clip.dof_pos)
+    dof = clip.dof_pos.copy()
+    info: dict[str, float] = {}
+    for foot, ankle in (("right_foot", "right_ankle"), ("left_foot", "left_ankle")):
+        b = C.BODY_INDEX[foot]
+        z = pos[:, b, 2]
+        speed = np.r_[0.0, np.linalg.norm(np.diff(pos[:, b, :2], axis=0), axis=1) * clip.fps]
+        planted = (z < z.min() + PLANTED_HEIGHT) & (speed < PLANTED_SPEED)
+        if planted.sum() < 3:
+            continue
+        tilt = geo.quat_mul(geo.heading_quat_inv(quat[planted, b]), quat[planted, b])  # [P, 4] yaw removed
+        tilt = tilt * np.sign(tilt[:, :1] + 1e-12)
+        mean = geo.quat_normalize(tilt.mean(axis=0))
+        angle = 2.0 * float(np.arccos(np.clip(abs(mean[0]), 0.0, 1.0)))
+        info[f"{foot}_tilt_deg"] = float(np.degrees(angle))
+        if angle < FLAT_TILT_MIN:
+            continue
+        joint = next(j for j in C.JOINTS if j.name == ankle)
+        fixed = geo.quat_mul(local[:, b], geo.quat_conj(mean)[None])
+        euler = np.unwrap(geo.quat_to_euler_xyz(fixed), axis=0)
+        dof[:, joint.dofs] = np.clip(euler, C.DOF_LOWER[joint.dofs], C.DOF_UPPER[joint.dofs])
+    return replace(clip, dof_pos=dof), info
 
 
 def floor_on_standing(clip: MotionClip) -> MotionClip:

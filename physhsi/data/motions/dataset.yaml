@@ -1,4 +1,4 @@
-builtin_version: 2
+builtin_version: 3
 motions:
 - file: walk_cmu_143_11.npz
   weight: 1.0
