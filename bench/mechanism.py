@@ -214,6 +214,42 @@ GROUPS = (
 )
 
 
+def check_style(checkpoint: str, envs: int = 16) -> dict[str, dict[str, float]]:
+    """Returns, for a full learner checkpoint's deterministic policy and for the standing action, the
+    steps survived from default starts and the style reward per step its discriminator gives, plus the
+    discounted return (gamma of the checkpoint's config) of that reward over the survived steps."""
+    from learner.checkpoint import checkpoint_config, load_learner, read_checkpoint
+    from physhsi.models import InferencePolicy
+
+    cfg = checkpoint_config(read_checkpoint(checkpoint), checkpoint)
+    learner = load_learner(checkpoint, demo_sampler(cfg))
+    policy = InferencePolicy.from_state(learner.policy_state())
+    stand = C.standing_action().astype(np.float32)
+    controllers = {
+        "trained policy": lambda o: policy.act(o, deterministic=True)[0],
+        "standing action": lambda o: np.tile(stand, (len(o), 1)),
+    }
+    out: dict[str, dict[str, float]] = {}
+    for name, act in controllers.items():
+        venv = make_vec_env(cfg.task.name, cfg, envs, seed=7, auto_reset=False)
+        obs, alive, rewards = venv.reset(use_rsi=False), np.ones(envs, bool), []
+        steps = np.zeros(envs)
+        for _ in range(venv.cores[0].max_steps):
+            step = venv.step(act(obs))
+            rewards.append(np.where(alive, learner.style_reward(step.amp_obs), 0.0))
+            steps += alive
+            alive &= ~step.terminated
+            obs = step.obs
+        r = np.array(rewards)  # [T, M], 0 after a fall
+        disc = cfg.ppo.gamma ** np.arange(len(r))[:, None]
+        out[name] = {
+            "steps_survived": float(steps.mean()),
+            "style_reward_per_step": float(r.sum() / steps.sum()),
+            "discounted_style_return": float((disc * r).sum(0).mean()),
+        }
+    return out
+
+
 def main() -> None:
     """Runs the checks named by --checks and prints/writes their results."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -224,6 +260,7 @@ def main() -> None:
     ap.add_argument("--out", default="")
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--quick", action="store_true", help="fewer envs and starts (make bench)")
+    ap.add_argument("--checkpoint", default="", help="full learner checkpoint for the 'style' check")
     args = ap.parse_args()
     torch.set_num_threads(1)
     cfg = load_config(args.config, args.set)
@@ -236,6 +273,8 @@ def main() -> None:
         results["rsi_clip_pose"] = check_rsi(cfg, args.task, 12 if args.quick else 60, reseat=False)
     if "separability" in checks:
         results["separability"] = check_separability(cfg, args.task)
+    if "style" in checks:
+        results["style"] = check_style(args.checkpoint)
     print(json.dumps(results, indent=1))
     if args.out:
         with open(args.out, "w") as fh:
