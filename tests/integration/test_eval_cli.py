@@ -134,3 +134,18 @@ def test_render_tiles_episodes(ckpts: dict[str, Path], tmp_path: Path) -> None:
     frames = iio.imread(out)
     assert frames.shape[1:] == (64, 96, 3)  # 3 episodes -> a 2 x 2 grid of 48 x 32 tiles
     assert frames[0, 32:, 48:].max() == 0  # the unused fourth tile stays black
+
+
+def test_shipped_sit_policy_evaluates_and_renders_without_training(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    shipped = Path(__file__).resolve().parents[2] / "policies" / "sit.pt"
+    assert shipped.stat().st_size < 5e6  # a release file: policy + normalizer + config, no optimizer
+    argv = ["--checkpoint", str(shipped), "--trials", "4", "--workers", "0", "--seconds", "2"]
+    report = _eval_json(capsys, [*argv, *[a for t in TINY for a in ("--set", t)]])
+    _check_summary(report, 4, 2.0)
+    assert report["task"] == "sit" and report["policy_version"] > 0
+    out = tmp_path / "sit.mp4"
+    assert main(["render", "--checkpoint", str(shipped), "--episodes", "1", "--seconds", "1",
+                 "--width", "96", "--height", "72", "--out", str(out)]) == 0  # fmt: skip
+    assert iio.imread(out).shape[0] >= 20  # 30 fps x 1 s of real frames
