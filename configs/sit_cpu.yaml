@@ -18,7 +18,8 @@ ppo:
   learning_rate: 5.0e-5
   min_learning_rate: 1.0e-5
   max_learning_rate: 3.0e-4
-  action_std_warmup_samples: 8000000
+  action_log_std: -3.5  # std 0.03: stands long enough to learn from, without freezing the trust region
+  action_std_warmup_samples: 4000000
   horizon: 32
   minibatch_size: 2048
   epochs: 4
