@@ -31,6 +31,7 @@ import torch
 from physhsi.config import Config, load_config
 from physhsi.envs import demo_sampler, make_vec_env, rsi_sampler
 from physhsi.envs import features as F
+from physhsi.envs.core import ReferenceState
 from physhsi.envs.motion_hooks import task_motion_library
 from physhsi.humanoid import constants as C
 
@@ -134,8 +135,6 @@ def pd_tracked_transitions(cfg: Config, task: str, n_starts: int, steps: int) ->
     for _ in range(n_starts):
         g = int(library._sample_frames(1, rng, 0)[0])
         end = int(fr["start"][fr["clip"][g]] + fr["length"][fr["clip"][g]])
-        from physhsi.envs.core import ReferenceState
-
         ref = ReferenceState(fr["root_pos"][g], fr["root_quat"][g], fr["root_linvel"][g],
                              fr["root_angvel"][g], fr["dof_pos"][g], fr["dof_vel"][g])  # fmt: skip
         core.sampler = lambda _r, ref=ref: ref

@@ -113,11 +113,12 @@ def build_batch(
     nets: Networks,
     cfg: Config,
     device: torch.device,
-    is_logp: torch.Tensor | None = None,
+    is_logp: torch.Tensor,
 ) -> Batch:
     """Returns the flat Batch of `fragments` with rewards and GAE from the current `nets` (no grad).
 
-    `is_logp` [N] are the log-probs the importance weights compare with the actors' (default: old_logp).
+    `is_logp` [N] are the log-probs the importance weights compare with the actors' (`fragment_logp`
+    under the policy as it was served, before this update changed the normalizer or std).
     """
     if not fragments:
         raise ValueError("build_batch needs at least one fragment")
@@ -127,8 +128,7 @@ def build_batch(
         return torch.cat([tg[key] for tg in targets])
 
     behaviour = torch.cat([_tensor(f.logp.reshape(-1), device) for f in fragments])
-    reference = cat("old_logp") if is_logp is None else is_logp
-    log_rho = torch.clamp(reference - behaviour, max=20.0)
+    log_rho = torch.clamp(is_logp - behaviour, max=20.0)
     return Batch(
         obs=torch.cat([_tensor(f.obs[:-1].reshape(f.num_samples, -1), device) for f in fragments]),
         actions=torch.cat([_tensor(f.actions.reshape(f.num_samples, -1), device) for f in fragments]),
