@@ -22,6 +22,17 @@ def style_reward(logits: torch.Tensor, scale: float) -> torch.Tensor:
     return -torch.log(torch.clamp(1.0 - prob, min=MIN_ONE_MINUS_PROB)) * scale
 
 
+def total_reward(
+    task: torch.Tensor, style: torch.Tensor, task_weight: float, style_weight: float, alive_bonus: float
+) -> torch.Tensor:
+    """Returns r = w_G r_G + w_S r_S + alive_bonus per step (same shape as `task` and `style`).
+
+    The alive bonus is paid on every step, the failing one included, so an early termination forfeits
+    the discounted bonuses that would have followed: an implicit fall penalty of about b / (1 - gamma).
+    """
+    return task_weight * task + style_weight * style + alive_bonus
+
+
 def disc_bce_loss(demo_logits: torch.Tensor, agent_logits: torch.Tensor) -> torch.Tensor:
     """Returns 0.5 * (BCE(demo logits [Nd], 1) + BCE(agent logits [Na], 0)) as a scalar."""
     demo = F.binary_cross_entropy_with_logits(demo_logits, torch.ones_like(demo_logits))

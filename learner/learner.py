@@ -20,6 +20,7 @@ from torch import nn
 
 from learner.amp import disc_accuracy, disc_bce_loss, gradient_penalty, squared_weights
 from learner.amp import style_reward as amp_style_reward
+from learner.amp import total_reward
 from learner.batch import Batch, amp_observations, build_batch, fragment_logp, observations
 from learner.ppo import bounds_loss, normalize_advantages, ppo_clip_loss, value_loss
 from learner.replay import SampleBuffer
@@ -300,7 +301,9 @@ class Learner:
         """Returns the flat metrics dict of one update (means over minibatches, batch reward stats)."""
         amp = self.cfg.amp
         out = {key: float(np.mean(values)) for key, values in stats.items()}
-        reward = amp.task_reward_weight * batch.task_rewards + amp.style_reward_weight * batch.style_rewards
+        reward = total_reward(
+            batch.task_rewards, batch.style_rewards, amp.task_reward_weight, amp.style_reward_weight, amp.alive_bonus
+        )
         out.update(
             learning_rate=self.learning_rate,
             action_std=float(torch.exp(self.nets.policy.log_std.detach()).mean()),

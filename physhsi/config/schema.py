@@ -35,6 +35,11 @@ class TaskConfig:
     name: str = "sit"  # sit | lie | carry | carry_weights
     episode_seconds: float = 0.0  # 0 = the task's default (10 s sit/lie, 15 s carry)
     target_speed: float = 1.5  # m/s, walking speed the far-reward asks for
+    # Weight of a linear progress term clip(d . v / v*, 0, 1) inside the sit/lie "far" reward, which is
+    # renormalized to [0, 1] (0 = the paper's far reward). The paper's speed term exp(-2 (v* - d . v)^2)
+    # pays almost nothing (0.01-0.14) for the 0-0.5 m/s a beginner shuffles at; the linear term pays in
+    # proportion, so the first slow steps towards the object are already rewarded.
+    progress_weight: float = 0.0
     success_threshold: float = 0.20  # m, sit/carry success radius (lie uses 0.30)
     box_mass_range: tuple[float, float] = (2.0, 20.0)  # kg, carry_weights only
 
@@ -107,6 +112,10 @@ class AMPConfig:
     task_reward_weight: float = 0.5
     style_reward_weight: float = 0.5
     disc_reward_scale: float = 2.0
+    # Added to every step's reward (0 = the paper). A departure for small sample budgets: with gamma 0.99
+    # a fall then costs about 100 x alive_bonus, so falling is never return-optimal (issue 12 measured
+    # lean-and-fall out-earning standing under the style reward alone).
+    alive_bonus: float = 0.0
     disc_coef: float = 5.0
     disc_logit_reg: float = 0.01
     disc_grad_penalty: float = 5.0

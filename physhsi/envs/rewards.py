@@ -41,11 +41,13 @@ def far_reward(
     goal: np.ndarray,
     dt: float,
     target_speed: float = 1.5,
+    progress_weight: float = 0.0,
 ) -> np.ndarray:
     """Returns the approach ("far") reward [N] in [0, 1] for walking to `goal` [N,3].
 
     far = 0.5 exp(-0.5 |Δxy|^2) + 0.4 exp(-2 max(v* - d·ṗ, 0)^2) [0 if d·ṗ <= 0] + 0.1 max(f·d, 0),
-    and far = 1 once |Δxy|^2 < 0.5 (InterScene sit, ASE location reward).
+    and far = 1 once |Δxy|^2 < 0.5 (InterScene sit, ASE location reward). With `progress_weight` w > 0,
+    far = (far + w clip(d·ṗ / v*, 0, 1)) / (1 + w) outside that radius (still 1 inside it).
     """
     d, dist = _unit_xy(goal - root_pos)
     vel = (root_pos - prev_root_pos)[:, :2] / dt
@@ -56,6 +58,9 @@ def far_reward(
         + 0.4 * _speed_term(d, vel, target_speed, 2.0)
         + 0.1 * np.maximum(np.sum(facing * d, axis=1), 0.0)
     )
+    if progress_weight > 0.0:
+        progress = np.clip(np.sum(d * vel, axis=1) / target_speed, 0.0, 1.0)
+        far = (far + progress_weight * progress) / (1.0 + progress_weight)
     return np.where(dist**2 < FAR_RADIUS_SQ, 1.0, far)
 
 
@@ -68,6 +73,7 @@ def sit_reward(
     sit_target: np.ndarray,
     dt: float,
     target_speed: float = 1.5,
+    progress_weight: float = 0.0,
 ) -> np.ndarray:
     """Returns the sit reward [N] in [0, 1]: r = 0.7 near + 0.3 far.
 
@@ -75,7 +81,7 @@ def sit_reward(
     object origin `obj_pos`.
     """
     near = np.exp(-10.0 * np.sum((sit_target - root_pos) ** 2, axis=1))
-    far = far_reward(root_pos, prev_root_pos, root_quat, obj_pos, dt, target_speed)
+    far = far_reward(root_pos, prev_root_pos, root_quat, obj_pos, dt, target_speed, progress_weight)
     return 0.7 * near + 0.3 * far
 
 
@@ -90,6 +96,7 @@ def lie_reward(
     head_target: np.ndarray,
     dt: float,
     target_speed: float = 1.5,
+    progress_weight: float = 0.0,
 ) -> np.ndarray:
     """Returns the staged lie reward [N] in [0, 1]: r = 0.3 far + 0.4 hip + 0.3 hip · head.
 
@@ -97,7 +104,7 @@ def lie_reward(
     lie stage: head = exp(-10 |x_head* - x_head|^2), gated by `hip` so the head only pays once the
     pelvis is on its target (the character sits first, then lies back).
     """
-    far = far_reward(root_pos, prev_root_pos, root_quat, obj_pos, dt, target_speed)
+    far = far_reward(root_pos, prev_root_pos, root_quat, obj_pos, dt, target_speed, progress_weight)
     hip = np.exp(-10.0 * np.sum((hip_target - root_pos) ** 2, axis=1))
     head = np.exp(-10.0 * np.sum((head_target - head_pos) ** 2, axis=1))
     return 0.3 * far + 0.4 * hip + 0.3 * hip * head

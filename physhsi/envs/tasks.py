@@ -52,6 +52,7 @@ def _sit_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarr
         sit_target=b.targets[:, 0],
         dt=dt,
         target_speed=cfg.task.target_speed,
+        progress_weight=cfg.task.progress_weight,
     )
 
 
@@ -66,6 +67,7 @@ def _lie_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarr
         head_target=b.targets[:, 1],
         dt=dt,
         target_speed=cfg.task.target_speed,
+        progress_weight=cfg.task.progress_weight,
     )
 
 

@@ -120,3 +120,21 @@ def test_success_tests() -> None:
     assert R.lie_success(p, p, t, t).tolist() == [True, True]
     assert R.lie_success(p, p + np.array([0, 0, 0.4]), t, t).tolist() == [False, False]
     assert R.carry_success(p, t).tolist() == [True, False]
+
+
+def test_progress_term_pays_slow_steps_linearly() -> None:
+    """With progress_weight, 0.3 m/s towards the goal earns 0.2 of the linear term; the paper's far
+    reward pays almost nothing for it; moving away earns no progress; the result stays in [0, 1]."""
+    goal = np.array([[5.0, 0, 0]])
+    prev = np.array([[0.0, 0, 0.9]])
+
+    def far(speed: float, weight: float) -> float:
+        pos = prev + np.array([[speed * DT, 0, 0]])
+        return float(R.far_reward(pos, prev, _facing(0.0), goal, DT, 1.5, weight)[0])
+
+    paper_gain = far(0.3, 0.0) - far(0.0, 0.0)
+    shaped_gain = far(0.3, 1.0) - far(0.0, 1.0)
+    assert paper_gain < 0.03  # 0.4 exp(-2 (1.5 - 0.3)^2) = 0.022
+    assert shaped_gain == pytest.approx(0.5 * (0.2 + paper_gain), abs=1e-3)
+    assert far(-0.3, 1.0) == pytest.approx(0.5 * far(-0.3, 0.0), abs=1e-6)
+    assert 0.0 <= far(5.0, 3.0) <= 1.0

@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 import torch
 
-from learner.amp import disc_accuracy, disc_bce_loss, gradient_penalty, squared_weights, style_reward
+from learner.amp import (
+    disc_accuracy,
+    disc_bce_loss,
+    gradient_penalty,
+    squared_weights,
+    style_reward,
+    total_reward,
+)
 from learner.ppo import bounds_loss, normalize_advantages, ppo_clip_loss
 from learner.replay import SampleBuffer
 from physhsi.errors import DataError
@@ -105,3 +112,21 @@ def test_fifo_buffer_overwrites_oldest_and_round_trips() -> None:
     assert torch.equal(buf.data, other.data)
     with pytest.raises(DataError):
         SampleBuffer(capacity=4, dim=3, keep_prob=1.0).load_state_dict(buf.state_dict())
+def test_alive_bonus_makes_falling_cost_return() -> None:
+    """A lean-and-fall episode that out-earns standing on style alone (0.6/step for 89 steps vs 0.24 for
+    300, issue 12's measurement) loses once an alive bonus of 0.25 is paid per step."""
+    from learner.gae import compute_gae
+
+    def start_return(style_per_step: float, steps: int, bonus: float) -> float:
+        style = torch.full((steps, 1), style_per_step)
+        rewards = total_reward(torch.zeros_like(style), style, 0.5, 0.5, bonus)
+        values = torch.zeros(steps + 1, 1)
+        term = torch.zeros(steps, 1, dtype=torch.bool)
+        term[-1] = steps < 300  # the short episode ends in a fall
+        timeouts = torch.zeros_like(term)
+        _, ret = compute_gae(rewards, values, term, timeouts, torch.zeros(steps, 1), 0.99, 1.0)
+        return float(ret[0, 0])
+
+    assert start_return(0.6, 89, 0.0) > start_return(0.24, 300, 0.0)
+    assert start_return(0.6, 89, 0.25) < start_return(0.24, 300, 0.25)
+    assert total_reward(torch.ones(2), torch.ones(2), 0.5, 0.5, 0.0).tolist() == [1.0, 1.0]
