@@ -14,6 +14,23 @@ from physhsi.errors import DataError
 
 
 @dataclass(frozen=True)
+class ValueBounds:
+    """Largest magnitudes a fragment's values may have (finite is not enough: 3e38 wrecks the normalizers).
+
+    Each bound is inclusive and symmetric around 0 (|x| <= bound) in the field's own units; the service
+    sets them from `service.max_abs_*` (docs/deploy.md, "Input limits").
+    """
+
+    obs: float = 1e4  # obs and timeout_obs
+    amp_obs: float = 1e4
+    action: float = 1e2  # normalized action units
+    logp: float = 1e4  # nats; a sampled 28-D Gaussian action is within +-300 even at std 0.02
+    reward: float = 1e3  # task_rewards, per step
+    episode_return: float = 1e6  # episode_returns, per finished episode
+    episode_length: int = 10_000_000  # episode_lengths, control steps
+
+
+@dataclass(frozen=True)
 class Fragment:
     """T steps x M envs of experience collected with one policy version.
 
@@ -69,8 +86,17 @@ class Fragment:
         """Returns T * M, the number of transitions."""
         return self.steps * self.num_envs
 
-    def validate(self, obs_dim: int | None = None, amp_dim: int | None = None, action_dim: int = 28) -> None:
-        """Raises DataError naming the first field whose shape, dtype or values are wrong."""
+    def validate(
+        self,
+        obs_dim: int | None = None,
+        amp_dim: int | None = None,
+        action_dim: int = 28,
+        bounds: ValueBounds | None = None,
+    ) -> None:
+        """Raises DataError naming the first field whose shape, dtype or values are wrong.
+
+        Values must be finite and within `bounds` (default `ValueBounds()`).
+        """
         t, m = self.actions.shape[:2] if self.actions.ndim == 3 else (-1, -1)
         do = obs_dim if obs_dim is not None else (self.obs.shape[-1] if self.obs.ndim == 3 else -1)
         da = amp_dim if amp_dim is not None else (self.amp_obs.shape[-1] if self.amp_obs.ndim == 3 else -1)
@@ -99,6 +125,7 @@ class Fragment:
                 continue
             if not np.all(np.isfinite(arr)):
                 raise DataError(f"fragment field '{name}': contains NaN or Inf")
+        self._check_bounds(bounds or ValueBounds())
         for name in ("terminations", "timeouts"):
             if getattr(self, name).dtype != np.bool_:
                 raise DataError(
@@ -106,13 +133,27 @@ class Fragment:
                 )
         if np.any(self.terminations & self.timeouts):
             raise DataError("fragment fields 'terminations'/'timeouts': a step cannot be both")
-        self._validate_episodes()
+        self._validate_episodes(bounds or ValueBounds())
 
-    def _validate_episodes(self) -> None:
+    def _check_bounds(self, bounds: ValueBounds) -> None:
+        """Raises DataError naming the first float field with a value beyond its bound in `bounds`."""
+        limits = {
+            "obs": bounds.obs,
+            "timeout_obs": bounds.obs,
+            "amp_obs": bounds.amp_obs,
+            "actions": bounds.action,
+            "logp": bounds.logp,
+            "task_rewards": bounds.reward,
+        }
+        for name, limit in limits.items():
+            _check_abs(name, getattr(self, name), limit)
+
+    def _validate_episodes(self, bounds: ValueBounds) -> None:
         """Raises DataError naming the first episode array ([E] each) that is malformed.
 
         Each must be a finite 1-D vector, empty or as long as the longest of them; `episode_lengths` holds
-        integers >= 1 and `episode_successes` / `episode_falls` values in [0, 1].
+        integers in [1, bounds.episode_length], `episode_returns` values within +-bounds.episode_return
+        and `episode_successes` / `episode_falls` only the values 0 and 1 (they are flags).
         """
         names = ("episode_returns", "episode_successes", "episode_lengths", "episode_falls")
         arrays = {name: np.asarray(getattr(self, name)) for name in names}
@@ -125,11 +166,23 @@ class Fragment:
             if arr.dtype.kind not in "fiub" or not np.all(np.isfinite(arr)):
                 raise DataError(f"fragment field '{name}': expected finite numbers, got dtype {arr.dtype}")
         lengths = arrays["episode_lengths"]
-        if lengths.size and (lengths.dtype.kind not in "iu" or lengths.min() < 1):
+        if lengths.size and (
+            lengths.dtype.kind not in "iu" or lengths.min() < 1 or lengths.max() > bounds.episode_length
+        ):
             raise DataError(
-                f"fragment field 'episode_lengths': expected integers >= 1, got dtype {lengths.dtype}, "
-                f"min {lengths.min()}"
+                f"fragment field 'episode_lengths': expected integers >= 1 and <= {bounds.episode_length}, got "
+                f"dtype {lengths.dtype}, range [{lengths.min()}, {lengths.max()}]"
             )
+        _check_abs("episode_returns", arrays["episode_returns"], bounds.episode_return)
         for name in ("episode_successes", "episode_falls"):
-            if np.any((arrays[name] < 0) | (arrays[name] > 1)):
-                raise DataError(f"fragment field '{name}': values must lie in [0, 1]")
+            if np.any((arrays[name] != 0) & (arrays[name] != 1)):
+                raise DataError(f"fragment field '{name}': values must be 0 or 1 (a flag per episode)")
+
+
+def _check_abs(name: str, arr: np.ndarray, limit: float) -> None:
+    """Raises DataError naming `name` when some |arr| exceeds `limit` (the largest offender is reported)."""
+    if arr.size == 0:
+        return
+    worst = float(np.max(np.abs(arr)))
+    if worst > limit:
+        raise DataError(f"fragment field '{name}': |value| {worst:.4g} exceeds the limit {limit:g}")

@@ -26,6 +26,10 @@ from physhsi.errors import DataError
 
 NORM_CLAMP = 5.0  # normalized inputs are clipped to +-5 std, as ProtoMotions / rl_games do
 NORM_EPS = 1e-5
+# Inputs to a normalizer update are clipped to +-NORM_INPUT_LIMIT first (and non-finite rows skipped), so
+# its moments stay bounded (|mean| <= 1e6, var <= 1e12) whatever one batch holds. The service already
+# bounds every fragment field far tighter (service.max_abs_*); this is the second line of defence.
+NORM_INPUT_LIMIT = 1e6
 DISC_LOGIT_INIT = 1.0
 
 
@@ -47,19 +51,28 @@ class RunningNorm(nn.Module):
     var: torch.Tensor
     count: torch.Tensor
 
-    def __init__(self, dim: int) -> None:
+    def __init__(self, dim: int, input_limit: float = NORM_INPUT_LIMIT) -> None:
         super().__init__()
+        self.input_limit = float(input_limit)  # not a buffer: checkpoints and PolicyState keep their layout
         self.register_buffer("mean", torch.zeros(dim, dtype=torch.float64))
         self.register_buffer("var", torch.ones(dim, dtype=torch.float64))
         self.register_buffer("count", torch.zeros((), dtype=torch.float64))
 
     @torch.no_grad()
-    def update(self, x: torch.Tensor) -> None:
-        """Merges the statistics of `x` [N, dim] (or [N] for dim 1) into the running ones (Chan et al.)."""
+    def update(self, x: torch.Tensor) -> int:
+        """Merges the statistics of `x` [N, dim] (or [N] for dim 1) into the running ones (Chan et al.).
+
+        Rows holding NaN/Inf are skipped and values are clipped to +-`input_limit` before the merge, so one
+        corrupt batch cannot move the mean to 1e38. Returns the number of rows merged.
+        """
         x = x.reshape(-1, self.mean.shape[0]).to(torch.float64)
+        finite = torch.isfinite(x).all(dim=1)
+        if not bool(finite.all()):
+            x = x[finite]
+        x = torch.clamp(x, -self.input_limit, self.input_limit)
         n = float(x.shape[0])
         if n == 0:
-            return
+            return 0
         b_mean = x.mean(0)
         b_var = x.var(0, unbiased=False)
         total = self.count + n
@@ -68,6 +81,7 @@ class RunningNorm(nn.Module):
         self.mean.add_(delta * n / total)
         self.var.copy_(m2 / total)
         self.count.copy_(total)
+        return int(n)
 
     def normalize(self, x: torch.Tensor, clip: bool = True) -> torch.Tensor:
         """Returns (x - mean) / std, clipped to +-NORM_CLAMP when `clip`, in x's dtype and shape."""

@@ -208,7 +208,7 @@ def test_episode_vector_dtypes_and_values_are_checked(rng: np.random.Generator) 
         decode_fragment(msg, OBS, AMP)
     msg = encode_fragment(frag)
     encode_tensor(frag.episode_falls + 2.0, msg.episode_stats.falls)
-    with pytest.raises(DataError, match=r"'episode_falls'.*\[0, 1\]"):
+    with pytest.raises(DataError, match=r"'episode_falls'.*0 or 1"):
         decode_fragment(msg, OBS, AMP)
     with pytest.raises(DataError, match=r"'episode_lengths'.*integer"):
         encode_fragment(Fragment(**{**vars(frag), "episode_lengths": frag.episode_lengths + 0.5}))

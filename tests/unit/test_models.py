@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from physhsi.errors import DataError
-from physhsi.models import NORM_CLAMP, InferencePolicy, Networks, PolicyState, RunningNorm, gaussian_logp
+from physhsi.models import NORM_CLAMP, NORM_INPUT_LIMIT, InferencePolicy, Networks, PolicyState, RunningNorm, gaussian_logp
 
 
 def small_nets(obs_dim: int = 7, amp_dim: int = 5, action_dim: int = 28) -> Networks:
@@ -38,6 +38,23 @@ def test_running_norm_matches_numpy_over_batches() -> None:
     assert far[0, 0].item() == NORM_CLAMP
     back = norm.denormalize(norm.normalize(torch.from_numpy(data[:5]), clip=False))
     np.testing.assert_allclose(back.numpy(), data[:5], rtol=1e-9)
+
+
+def test_running_norm_moments_stay_bounded_under_extreme_batches() -> None:
+    rng = np.random.default_rng(0)
+    norm = RunningNorm(2)
+    assert norm.update(torch.from_numpy(rng.normal(size=(500, 2)))) == 500
+    # 3.4e38 is finite in float32; unclipped it would put the mean at ~1e38 and the variance at inf
+    extreme = torch.tensor([[3.4e38, -3.4e38]] * 500, dtype=torch.float32)
+    assert norm.update(extreme) == 500
+    assert torch.all(norm.mean.abs() <= NORM_INPUT_LIMIT) and torch.all(torch.isfinite(norm.var))
+    assert torch.all(norm.var <= NORM_INPUT_LIMIT**2)
+    before = (norm.mean.clone(), norm.var.clone(), norm.count.clone())
+    nan_rows = torch.tensor([[float("nan"), 1.0], [float("inf"), 0.0]], dtype=torch.float64)
+    assert norm.update(nan_rows) == 0  # non-finite rows are skipped, the moments stay as they were
+    assert all(torch.equal(a, b) for a, b in zip(before, (norm.mean, norm.var, norm.count), strict=True))
+    out = norm.normalize(torch.zeros(1, 2))
+    assert torch.all(torch.isfinite(out))
 
 
 def test_disc_logit_layer_is_uniform_init_and_shapes() -> None:
