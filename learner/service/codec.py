@@ -12,14 +12,14 @@ from collections.abc import Mapping
 import numpy as np
 from google.protobuf.message import DecodeError
 
+from learner.service.ids import check_id
 from physhsi.errors import DataError
-from physhsi.fragment import Fragment
+from physhsi.fragment import Fragment, ValueBounds
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
 
 FRAGMENT_SCHEMA_VERSION = 1
 MAX_TENSOR_RANK = 8
 MAX_DIM = 1 << 31  # per axis; keeps numpy from overflowing on zero-size tensors with absurd shapes
-MAX_ID_CHARS = 128  # actor ids, incarnations and task names
 
 _DTYPES: dict[int, np.dtype] = {
     fragment_pb2.DTYPE_FLOAT32: np.dtype("<f4"),
@@ -145,17 +145,18 @@ def _decode_episodes(stats: fragment_pb2.EpisodeStats) -> dict[str, np.ndarray]:
     return out
 
 
-def _check_header(msg: fragment_pb2.TrajectoryFragment) -> None:
-    """Raises DataError when the schema version or an identifier field of `msg` is unusable."""
+def check_header(msg: fragment_pb2.TrajectoryFragment) -> None:
+    """Raises DataError when the schema version or an identifier field of `msg` is unusable.
+
+    Identifiers follow `learner.service.ids` (1-128 characters of [A-Za-z0-9._:@/-]).
+    """
     if msg.schema_version != FRAGMENT_SCHEMA_VERSION:
         raise DataError(
             f"fragment field 'schema_version': unsupported version {msg.schema_version} "
             f"(this learner speaks {FRAGMENT_SCHEMA_VERSION})"
         )
     for name in ("actor_id", "incarnation", "task"):
-        value = getattr(msg, name)
-        if not value or len(value) > MAX_ID_CHARS or not value.isprintable():
-            raise DataError(f"fragment field '{name}': must be 1-{MAX_ID_CHARS} printable characters")
+        check_id(f"fragment field '{name}'", getattr(msg, name))
     if msg.policy_version < 0:
         raise DataError(f"fragment field 'policy_version': must be >= 0, got {msg.policy_version}")
 
@@ -165,13 +166,15 @@ def decode_fragment(
     obs_dim: int | None = None,
     amp_dim: int | None = None,
     action_dim: int = 28,
+    bounds: ValueBounds | None = None,
 ) -> Fragment:
     """Returns the validated Fragment carried by `msg` (arrays [T, M, D] as in physhsi.fragment).
 
     Checks schema version, identifiers, dtypes, byte counts, shapes against the learner's dims and that
-    every float is finite; raises DataError naming the first bad field.
+    every float is finite and within `bounds` (default `ValueBounds()`); raises DataError naming the
+    first bad field.
     """
-    _check_header(msg)
+    check_header(msg)
     arrays = {name: decode_tensor(getattr(msg, name), name, code) for name, code in FRAGMENT_TENSORS.items()}
     arrays.update(_decode_episodes(msg.episode_stats))
     frag = Fragment(
@@ -182,7 +185,7 @@ def decode_fragment(
         task=msg.task,
         **arrays,
     )
-    frag.validate(obs_dim=obs_dim, amp_dim=amp_dim, action_dim=action_dim)
+    frag.validate(obs_dim=obs_dim, amp_dim=amp_dim, action_dim=action_dim, bounds=bounds)
     return frag
 
 

@@ -17,6 +17,8 @@ from typing import Any
 
 import redis
 
+from physhsi.errors import PhyshsiError
+
 log = logging.getLogger(__name__)
 
 REDIS_ERRORS = (redis.ConnectionError, redis.TimeoutError)
@@ -34,6 +36,10 @@ class ActorRecord:
     last_seen: float
     restarts: int = 0
     policy_version: int = -1
+
+
+class TooManyActors(PhyshsiError):
+    """Register of a new actor id while `max_actors` ids are registered (gRPC RESOURCE_EXHAUSTED)."""
 
 
 class RedisControlMirror:
@@ -58,6 +64,11 @@ class RedisControlMirror:
     def write_actor(self, record: ActorRecord) -> None:
         """Stores one actor record (JSON)."""
         self.client.hset(self.actors_key, record.actor_id, json.dumps(asdict(record)))
+
+    def delete_actors(self, actor_ids: list[str]) -> None:
+        """Removes the records of `actor_ids` (expired registrations)."""
+        if actor_ids:
+            self.client.hdel(self.actors_key, *actor_ids)
 
     def write_all(self, control: dict[str, str], actors: list[ActorRecord]) -> None:
         """Replaces both hashes atomically (MULTI/EXEC)."""
@@ -85,8 +96,10 @@ class ControlState:
         desired_actors: int,
         mirror: RedisControlMirror | None = None,
         clock: Callable[[], float] = time.time,
+        max_actors: int = 1024,
     ) -> None:
         self._lock = threading.Lock()
+        self.max_actors = max(1, int(max_actors))
         self._clock = clock
         self._mirror = mirror
         self._dirty = mirror is not None
@@ -108,10 +121,18 @@ class ControlState:
         self._actors = actors
 
     def register(self, actor_id: str, host: str, num_envs: int, incarnation: str) -> ActorRecord:
-        """Returns the new record of `actor_id`; a changed incarnation counts one restart."""
+        """Returns the new record of `actor_id`; a changed incarnation counts one restart.
+
+        Raises TooManyActors when `actor_id` is new and `max_actors` ids are registered already.
+        """
         now = self._clock()
         with self._lock:
             old = self._actors.get(actor_id)
+            if old is None and len(self._actors) >= self.max_actors:
+                raise TooManyActors(
+                    f"{len(self._actors)} actors are registered, the limit of "
+                    f"service.max_registered_actors={self.max_actors}"
+                )
             restarts = 0 if old is None else old.restarts + int(old.incarnation != incarnation)
             rec = ActorRecord(actor_id, host, int(num_envs), incarnation, now, now, restarts)
             self._actors[actor_id] = rec
@@ -135,6 +156,18 @@ class ControlState:
             old = self._actors.get(actor_id)
             if old is not None:
                 self._actors[actor_id] = replace(old, last_seen=self._clock())
+
+    def expire(self, max_age: float) -> list[str]:
+        """Removes the records not seen for more than `max_age` seconds; returns their actor ids, sorted."""
+        cutoff = self._clock() - max_age
+        with self._lock:
+            gone = sorted(key for key, rec in self._actors.items() if rec.last_seen < cutoff)
+            for key in gone:
+                del self._actors[key]
+        if gone:
+            log.info("registrations expired (no heartbeat for %.0f s): %s", max_age, ", ".join(gone))
+            self._write(lambda m: m.delete_actors(gone))
+        return gone
 
     def get(self, actor_id: str) -> ActorRecord | None:
         """Returns the record of `actor_id`, or None."""

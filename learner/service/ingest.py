@@ -1,4 +1,7 @@
-"""Fragment admission: rate limit, decode + validate, registration, dedupe, staleness, bounded queue.
+"""Fragment admission: registration, rate limit, decode + validate, dedupe, staleness, bounded queue.
+
+Input is untrusted: nothing is created per actor id (rate bucket, seq window, stats row) before the id is
+known to be registered, and the per-actor state is dropped again when the registration expires (`forget`).
 
 `IngestPipeline.submit` runs on gRPC stream threads; the training loop drains `get()`. The queue is the
 learner's backpressure point: while it is full `submit` blocks, the ack is withheld, and the actor's
@@ -12,18 +15,18 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
-
-import numpy as np
+from dataclasses import dataclass, field
 
 from learner.service.codec import decode_fragment
 from learner.service.control import ControlState
+from learner.service.ids import check_id
 from learner.service.stats import StatusTracker
 from physhsi.errors import DataError
-from physhsi.fragment import Fragment
+from physhsi.fragment import Fragment, ValueBounds
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
 
-SEEN_WINDOW = 4096  # seqs remembered per (actor, incarnation); older ones count as duplicates
+SEEN_WINDOW = 4096  # default seq window: seqs remembered per (actor, incarnation), and the allowed lead
+MAX_SEQ = (1 << 53) - 1  # ~3e6 years at 100 fragments/s; also exact as a float in JSON consumers
 
 
 class RateLimited(Exception):
@@ -32,7 +35,7 @@ class RateLimited(Exception):
 
 @dataclass(frozen=True)
 class IngestLimits:
-    """What a fragment must satisfy: dims, staleness, size and per-actor rate."""
+    """What a fragment must satisfy: dims, value bounds, staleness, size, seq window and per-actor rate."""
 
     obs_dim: int
     amp_dim: int
@@ -40,6 +43,8 @@ class IngestLimits:
     max_policy_lag: int = 4
     max_fragment_samples: int = 1 << 20
     fragments_per_second: float = 50.0
+    bounds: ValueBounds = field(default_factory=ValueBounds)
+    seq_window: int = SEEN_WINDOW
 
 
 class TokenBucket:
@@ -61,21 +66,37 @@ class TokenBucket:
 
 
 class SeqWindow:
-    """The seqs seen for one (actor, incarnation), bounded to the newest SEEN_WINDOW."""
+    """The seqs seen for one (actor, incarnation), bounded to the newest `window`.
 
-    def __init__(self) -> None:
+    A seq may lead the newest one seen by at most `window`: one far-future seq (2^64-1) would otherwise
+    turn every later fragment of the incarnation into a "too old" duplicate.
+    """
+
+    def __init__(self, window: int = SEEN_WINDOW) -> None:
+        self.window = max(1, int(window))
         self.seen: set[int] = set()
         self.order: deque[int] = deque()
         self.max_seq = -1
 
     def reserve(self, seq: int) -> bool:
-        """Returns False if `seq` was seen (or is too old to tell); else records it and returns True."""
-        if seq in self.seen or seq <= self.max_seq - SEEN_WINDOW:
+        """Returns False if `seq` was seen (or is too old to tell); else records it and returns True.
+
+        Raises DataError naming 'seq' when it exceeds MAX_SEQ or leads the newest seen seq by more than
+        `window` (nothing is recorded then).
+        """
+        if seq > MAX_SEQ:
+            raise DataError(f"fragment field 'seq': {seq} exceeds the largest accepted seq {MAX_SEQ}")
+        if self.max_seq >= 0 and seq > self.max_seq + self.window:
+            raise DataError(
+                f"fragment field 'seq': {seq} leads the newest seq {self.max_seq} of this incarnation by more "
+                f"than service.seq_window={self.window}"
+            )
+        if seq in self.seen or seq <= self.max_seq - self.window:
             return False
         self.seen.add(seq)
         self.order.append(seq)
         self.max_seq = max(self.max_seq, seq)
-        while len(self.order) > SEEN_WINDOW:
+        while len(self.order) > self.window:
             self.seen.discard(self.order.popleft())
         return True
 
@@ -113,6 +134,31 @@ class IngestPipeline:
             bucket = self._buckets.setdefault(actor_id, TokenBucket(rate, max(2.0, rate)))
             return bucket.take()
 
+    def _registered_actor(self, msg: fragment_pb2.TrajectoryFragment) -> str:
+        """Returns the actor id of `msg` when it is a valid id registered with this incarnation.
+
+        Raises DataError naming 'actor_id' / 'incarnation'; an invalid or unregistered id is counted in
+        the service totals only, so rejected input creates no per-id state.
+        """
+        try:
+            check_id("fragment field 'actor_id'", msg.actor_id)
+            rec = self.control.get(msg.actor_id)
+            if rec is None:
+                raise DataError(
+                    f"fragment field 'actor_id': actor {msg.actor_id!r} is not registered (call Register)"
+                )
+        except DataError as exc:
+            self.tracker.dropped(None, "rejected", str(exc))
+            raise
+        if rec.incarnation != msg.incarnation:
+            error = DataError(
+                f"fragment field 'incarnation': {msg.incarnation[:64]!r} is not the registered incarnation "
+                f"of actor {msg.actor_id!r}"
+            )
+            self.tracker.dropped(msg.actor_id, "rejected", str(error))
+            raise error
+        return msg.actor_id
+
     def _decode(self, msg: fragment_pb2.TrajectoryFragment) -> Fragment:
         lim = self.limits
         t, m = [*msg.actions.shape, 0, 0][:2]
@@ -120,38 +166,36 @@ class IngestPipeline:
             raise DataError(
                 f"fragment field 'actions': {t}x{m} samples exceed the limit {lim.max_fragment_samples}"
             )
-        frag = decode_fragment(msg, lim.obs_dim, lim.amp_dim, lim.action_dim)
-        rec = self.control.get(frag.actor_id)
-        if rec is None:
-            raise DataError(
-                f"fragment field 'actor_id': actor {frag.actor_id!r} is not registered (call Register)"
-            )
-        if rec.incarnation != frag.incarnation:
-            raise DataError(
-                f"fragment field 'incarnation': {frag.incarnation!r} is not the registered incarnation of "
-                f"actor {frag.actor_id!r}"
-            )
-        return frag
+        return decode_fragment(msg, lim.obs_dim, lim.amp_dim, lim.action_dim, lim.bounds)
+
+    def _reserve(self, frag: Fragment) -> bool:
+        """Returns True when `frag.seq` is new for its incarnation; raises DataError outside the window."""
+        key = (frag.actor_id, frag.incarnation)
+        with self._lock:
+            window = self._seen.get(key)
+            if window is None:
+                window = self._seen[key] = SeqWindow(self.limits.seq_window)
+            return window.reserve(frag.seq)
 
     def submit(self, msg: fragment_pb2.TrajectoryFragment, still_active: Callable[[], bool]) -> int | None:
         """Returns the AckResult for `msg`, or None if the caller went away while the queue was full.
 
         Raises RateLimited, or DataError naming the bad field (the fragment is then counted as rejected).
         """
-        actor = msg.actor_id or "<unknown>"
-        self.tracker.received(int(np.prod(list(msg.actions.shape)[:2])) if len(msg.actions.shape) >= 2 else 0)
+        self.tracker.received()
+        actor = self._registered_actor(msg)
         if not self._rate_ok(actor):
             self.tracker.dropped(actor, "rate_limited")
             raise RateLimited(f"actor {actor!r} exceeds {self.limits.fragments_per_second} fragments/s")
         try:
             frag = self._decode(msg)
+            self.tracker.validated(frag.num_samples)
+            fresh = self._reserve(frag)
         except DataError as exc:
             self.tracker.dropped(actor, "rejected", str(exc))
             raise
         self.control.touch(frag.actor_id)
         key = (frag.actor_id, frag.incarnation)
-        with self._lock:
-            fresh = self._seen.setdefault(key, SeqWindow()).reserve(frag.seq)
         if not fresh:
             self.tracker.dropped(frag.actor_id, "duplicate")
             return learner_pb2.ACK_RESULT_DUPLICATE
@@ -178,6 +222,22 @@ class IngestPipeline:
                 if not still_active():
                     return False
         return False
+
+    def forget(self, actor_id: str, keep_incarnation: str | None = None) -> None:
+        """Drops the rate bucket (unless an incarnation is kept) and the seq windows of `actor_id`.
+
+        With `keep_incarnation` only the windows of the actor's other (older) incarnations go.
+        """
+        with self._lock:
+            if keep_incarnation is None:
+                self._buckets.pop(actor_id, None)
+            for key in [k for k in self._seen if k[0] == actor_id and k[1] != keep_incarnation]:
+                del self._seen[key]
+
+    def state_sizes(self) -> dict[str, int]:
+        """Returns the number of rate buckets and seq windows held (tests bound memory with it)."""
+        with self._lock:
+            return {"buckets": len(self._buckets), "seq_windows": len(self._seen)}
 
     def get(self, timeout: float) -> Fragment | None:
         """Returns the next accepted fragment, or None after `timeout` seconds."""

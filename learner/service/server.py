@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import time
 from concurrent import futures
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import grpc
@@ -21,12 +21,13 @@ from learner.service.trainer_loop import Checkpointer, Core, TrainingLoop, core_
 from learner.service.version_mark import VersionMarkSink
 from learner.service.weights import MultiSink, WeightHub, WeightSink
 from learner.service.weights_redis import RedisWeightSink, redis_client
+from learner.service.wire import SERVICE_NAME, add_learner_servicer
 from physhsi.config import Config
 from physhsi.errors import ConfigError
-from protos.physhsi.v1 import health_pb2_grpc, learner_pb2_grpc
+from physhsi.fragment import ValueBounds
+from protos.physhsi.v1 import health_pb2_grpc
 
 log = logging.getLogger(__name__)
-SERVICE_NAME = "physhsi.v1.Learner"
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,10 @@ class ServiceOptions:
     workers: int = 64
     checkpoint_every: int = 0
     run_dir: str = ""  # '' = no version high-water mark (see version_mark.py)
+    bounds: ValueBounds = field(default_factory=ValueBounds)  # largest |value| per fragment field
+    seq_window: int = 4096
+    max_registered_actors: int = 1024
+    expire_after: float = 60.0  # s without heartbeat/fragment before a registration is dropped; 0 = never
 
     @classmethod
     def from_config(cls, cfg: Config, obs_dim: int, amp_dim: int, **overrides: Any) -> ServiceOptions:
@@ -76,6 +81,17 @@ class ServiceOptions:
             workers=s.grpc_workers,
             checkpoint_every=cfg.learner.checkpoint_every_updates,
             run_dir=cfg.learner.run_dir,
+            bounds=ValueBounds(
+                obs=s.max_abs_obs,
+                amp_obs=s.max_abs_amp_obs,
+                action=s.max_abs_action,
+                logp=s.max_abs_logp,
+                reward=s.max_abs_reward,
+                episode_return=s.max_abs_episode_return,
+            ),
+            seq_window=s.seq_window,
+            max_registered_actors=s.max_registered_actors,
+            expire_after=cfg.actors.expire_after_seconds or 6.0 * cfg.actors.stale_after_seconds,
         )
         return replace(base, **overrides)
 
@@ -102,10 +118,11 @@ class LearnerService:
             mirror = RedisControlMirror(client, o.redis_prefix)
             self.redis_sink = RedisWeightSink(client, o.redis_prefix)
             sinks.append(self.redis_sink)
-        self.control = ControlState(o.desired_actors, mirror)
+        self.control = ControlState(o.desired_actors, mirror, max_actors=o.max_registered_actors)
         limits = IngestLimits(
-            o.obs_dim, o.amp_dim, o.action_dim, o.max_policy_lag, 1 << 20, o.fragments_per_second
-        )
+            o.obs_dim, o.amp_dim, o.action_dim, o.max_policy_lag, 1 << 20, o.fragments_per_second,
+            o.bounds, o.seq_window,
+        )  # fmt: skip
         self.pipeline = IngestPipeline(
             limits, self.control, self.tracker, lambda: self.hub.version, o.queue_size
         )
@@ -124,9 +141,20 @@ class LearnerService:
     def _maintenance(self) -> None:
         """Runs about once per second on the training thread: repairs Redis after an outage or restart."""
         self.control.sync()
+        self.expire_registrations()
         self.tracker.record_history(min_interval_s=5.0)  # keeps the charts moving while updates stall
         if self.redis_sink is not None and self.redis_sink.flush():
             self.redis_sink.ensure_present(self.hub.version, self._current_arrays)
+
+    def expire_registrations(self) -> list[str]:
+        """Drops registrations silent for `options.expire_after` s and their per-actor state; returns ids."""
+        if self.options.expire_after <= 0:
+            return []
+        gone = self.control.expire(self.options.expire_after)
+        for actor_id in gone:
+            self.pipeline.forget(actor_id)
+            self.tracker.forget(actor_id)
+        return gone
 
     def _current_arrays(self) -> tuple[int, dict]:
         state = self.core.policy_state()
@@ -175,7 +203,7 @@ class LearnerService:
             ],
             maximum_concurrent_rpcs=o.workers,
         )
-        learner_pb2_grpc.add_LearnerServicer_to_server(self.servicer, server)
+        add_learner_servicer(self.servicer, server, self.tracker.malformed)
         health_pb2_grpc.add_HealthServicer_to_server(self.health, server)
         host = f"[{o.bind}]" if ":" in o.bind else o.bind
         port = server.add_insecure_port(f"{host}:{o.grpc_port}")

@@ -1,7 +1,8 @@
 """The physhsi.v1.Learner gRPC servicer: moves messages between the wire and the ingest/control/weights parts.
 
 It holds no training logic. Status codes: INVALID_ARGUMENT for a bad fragment (message names the field),
-RESOURCE_EXHAUSTED when an actor exceeds its rate limit, UNAUTHENTICATED from `auth.TokenInterceptor`.
+RESOURCE_EXHAUSTED when an actor exceeds its rate limit or too many actors are registered,
+UNAUTHENTICATED from `auth.TokenInterceptor`. Identifiers follow `learner.service.ids`.
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ from typing import Any
 import grpc
 
 from learner.service.codec import FRAGMENT_SCHEMA_VERSION
-from learner.service.control import ControlState
+from learner.service.control import ControlState, TooManyActors
+from learner.service.ids import check_id
 from learner.service.ingest import IngestPipeline, RateLimited
 from learner.service.weights import WeightHub
 from physhsi.errors import DataError
@@ -87,12 +89,20 @@ class LearnerServicer(learner_pb2_grpc.LearnerServicer):
     def Register(  # gRPC method name
         self, request: learner_pb2.RegisterRequest, context: grpc.ServicerContext
     ) -> learner_pb2.RegisterReply:
-        """Registers (or re-registers) an actor and returns the learner's contract values."""
-        if not request.actor_id or not request.incarnation:
-            context.abort(
-                grpc.StatusCode.INVALID_ARGUMENT, "field 'actor_id'/'incarnation': must not be empty"
-            )
-        rec = self.control.register(request.actor_id, request.host, request.num_envs, request.incarnation)
+        """Registers (or re-registers) an actor and returns the learner's contract values.
+
+        Aborts INVALID_ARGUMENT naming the field when an id breaks the rules of `learner.service.ids`.
+        """
+        try:
+            check_id("field 'actor_id'", request.actor_id)
+            check_id("field 'incarnation'", request.incarnation)
+            check_id("field 'host'", request.host, allow_empty=True)
+            rec = self.control.register(request.actor_id, request.host, request.num_envs, request.incarnation)
+        except DataError as exc:
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT, str(exc))
+        except TooManyActors as exc:
+            context.abort(grpc.StatusCode.RESOURCE_EXHAUSTED, str(exc))
+        self.pipeline.forget(request.actor_id, keep_incarnation=request.incarnation)  # older incarnations
         s = self.settings
         return learner_pb2.RegisterReply(
             schema_version=FRAGMENT_SCHEMA_VERSION,

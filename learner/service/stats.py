@@ -68,6 +68,7 @@ class Totals:
     duplicates: int = 0
     stale_dropped: int = 0
     rejected: int = 0
+    malformed: int = 0  # requests that were not parseable protobuf (any RPC)
     rate_limited: int = 0
     core_dropped: int = 0
     samples_received: int = 0
@@ -108,11 +109,25 @@ class StatusTracker:
             self._actors[actor_id] = ActorStats(RateWindow(self.clock, self.clock()))
         return self._actors[actor_id]
 
-    def received(self, samples: int) -> None:
-        """Counts one incoming fragment (before validation) of `samples` transitions."""
+    def received(self) -> None:
+        """Counts one incoming fragment message (before validation)."""
         with self.lock:
             self.totals.fragments_received += 1
+
+    def validated(self, samples: int) -> None:
+        """Counts the `samples` (>= 1) transitions of a fragment that passed validation."""
+        with self.lock:
             self.totals.samples_received += samples
+
+    def malformed(self) -> None:
+        """Counts one request whose bytes were not a parseable protobuf message."""
+        with self.lock:
+            self.totals.malformed += 1
+
+    def forget(self, actor_id: str) -> None:
+        """Drops the per-actor counters of `actor_id` (its registration expired)."""
+        with self.lock:
+            self._actors.pop(actor_id, None)
 
     def accepted(
         self,
@@ -145,10 +160,13 @@ class StatusTracker:
             a.window.add(samples)
             self.window.add(samples)
 
-    def dropped(self, actor_id: str, kind: str, reason: str = "") -> None:
-        """Counts a fragment that was not queued; `kind` is duplicate | stale | rejected | rate_limited."""
+    def dropped(self, actor_id: str | None, kind: str, reason: str = "") -> None:
+        """Counts a fragment that was not queued; `kind` is duplicate | stale | rejected | rate_limited.
+
+        `actor_id` None (an invalid or unregistered id) counts in the totals only: no per-id entry.
+        """
         with self.lock:
-            a = self._actor(actor_id)
+            a = self._actor(actor_id) if actor_id is not None else ActorStats(RateWindow(self.clock, 0.0))
             if kind == "duplicate":
                 self.totals.duplicates += 1
                 a.duplicates += 1

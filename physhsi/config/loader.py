@@ -186,10 +186,24 @@ def validate(cfg: Config, source: str = "config") -> None:
         (cfg.learner.device in ("cpu", "cuda"), "learner.device must be 'cpu' or 'cuda'"),
         (0 <= cfg.service.grpc_port < 65536, "service.grpc_port must be a port number"),
         (0 <= cfg.service.status_port < 65536, "service.status_port must be a port number"),
+        *_service_limit_checks(cfg),
     ]
     for ok, message in checks:
         if not ok:
             raise ConfigError(f"{source}: {message}")
+
+
+def _service_limit_checks(cfg: Config) -> list[tuple[bool, str]]:
+    """Returns (ok, message) for the input limits of the service and actor expiry."""
+    s = cfg.service
+    bounds = ("max_abs_obs", "max_abs_amp_obs", "max_abs_action", "max_abs_logp", "max_abs_reward",
+              "max_abs_episode_return")  # fmt: skip
+    checks = [(getattr(s, name) > 0, f"service.{name} must be > 0") for name in bounds]
+    checks.append((s.seq_window >= 1, "service.seq_window must be >= 1"))
+    checks.append((s.max_registered_actors >= 1, "service.max_registered_actors must be >= 1"))
+    checks.append((cfg.actors.stale_after_seconds > 0, "actors.stale_after_seconds must be > 0"))
+    checks.append((cfg.actors.expire_after_seconds >= 0, "actors.expire_after_seconds must be >= 0"))
+    return checks
 
 
 def dump_config(cfg: Config) -> str:

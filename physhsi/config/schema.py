@@ -138,7 +138,10 @@ class ActorsConfig:
     torch_threads: int = 1
     max_restarts: int = 3
     heartbeat_seconds: float = 2.0
-    stale_after_seconds: float = 10.0
+    stale_after_seconds: float = 10.0  # no heartbeat/fragment this long: shown as stale in status
+    # No heartbeat/fragment this long: the registration and its per-actor state are dropped (the actor's
+    # next heartbeat re-registers it). 0 = 6 x stale_after_seconds.
+    expire_after_seconds: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -169,6 +172,16 @@ class ServiceConfig:
     ingest_queue_fragments: int = 8  # accepted-but-untrained fragments before acks are withheld
     obs_dim: int = 0  # 0 = from physhsi.envs; set when serving without the env package
     amp_dim: int = 0  # 0 = from physhsi.envs
+    # Input limits (docs/deploy.md, "Input limits"): a fragment with any |value| beyond its bound is
+    # rejected with INVALID_ARGUMENT naming the field. Finite is not enough: 3e38 wrecks the normalizers.
+    max_abs_obs: float = 1e4  # obs, timeout_obs
+    max_abs_amp_obs: float = 1e4
+    max_abs_action: float = 1e2  # normalized action units
+    max_abs_logp: float = 1e4  # nats
+    max_abs_reward: float = 1e3  # task_rewards per step
+    max_abs_episode_return: float = 1e6  # episode_stats.returns
+    seq_window: int = 4096  # a fragment's seq may lead the newest seen seq of its incarnation by this much
+    max_registered_actors: int = 1024  # Register of a new id beyond this many gets RESOURCE_EXHAUSTED
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,15 @@ import pytest
 import torch
 
 from physhsi.errors import DataError
-from physhsi.models import NORM_CLAMP, NORM_INPUT_LIMIT, InferencePolicy, Networks, PolicyState, RunningNorm, gaussian_logp
+from physhsi.models import (
+    NORM_CLAMP,
+    NORM_INPUT_LIMIT,
+    InferencePolicy,
+    Networks,
+    PolicyState,
+    RunningNorm,
+    gaussian_logp,
+)
 
 
 def small_nets(obs_dim: int = 7, amp_dim: int = 5, action_dim: int = 28) -> Networks:

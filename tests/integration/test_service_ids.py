@@ -1,0 +1,162 @@
+"""Untrusted actor ids over a real gRPC server on loopback (issue 17, part A, bug 4).
+
+Ids are 1-128 characters of [A-Za-z0-9._:@/-]; rejected input creates no per-id state (rate buckets, seq
+windows, stats rows); registrations that stop heartbeating expire with all their per-actor state.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+
+import grpc
+import numpy as np
+import pytest
+
+from learner.service.client import LearnerClient
+from learner.service.codec import encode_fragment
+from learner.service.server import LearnerService, ServiceOptions
+from learner.service.sink_core import SinkCore
+from learner.service.synthetic import mlp_arrays, synthetic_fragment
+from protos.physhsi.v1 import fragment_pb2, learner_pb2
+
+OBS, AMP, T, M = 10, 16, 4, 2
+
+
+def _service(**kw: object) -> LearnerService:
+    base: dict[str, object] = {"obs_dim": OBS, "amp_dim": AMP, "status_port": -1}
+    core = SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=100)
+    return LearnerService(core, ServiceOptions(**{**base, **kw})).start()  # type: ignore[arg-type]
+
+
+@pytest.fixture
+def served() -> Iterator[tuple[LearnerService, LearnerClient]]:
+    service = _service()
+    client = LearnerClient(service.grpc_address)
+    yield service, client
+    client.close()
+    service.stop()
+
+
+def _msg(actor: str = "a0", inc: str = "i0", seq: int = 0) -> fragment_pb2.TrajectoryFragment:
+    frag = synthetic_fragment(np.random.default_rng(seq), actor_id="x", incarnation="y", seq=seq,
+                              steps=T, envs=M, obs_dim=OBS, amp_dim=AMP)  # fmt: skip
+    msg = encode_fragment(frag)
+    msg.actor_id, msg.incarnation = actor, inc  # set on the wire: the encoder does not check ids
+    return msg
+
+
+def _stream_error(client: LearnerClient, msg: fragment_pb2.TrajectoryFragment) -> grpc.RpcError | None:
+    try:
+        list(client.stub.StreamFragments(iter([msg]), timeout=10))
+    except grpc.RpcError as exc:
+        return exc
+    return None
+
+
+def _state_sizes(service: LearnerService) -> dict[str, int]:
+    sizes = service.pipeline.state_sizes()
+    return {**sizes, "stats": len(service.tracker.actor_stats()), "actors": len(service.control.actors())}
+
+
+@pytest.mark.parametrize(
+    ("actor_id", "incarnation", "host", "field"),
+    [("x" * (1 << 20), "i0", "h", "actor_id"),  # 1 MB
+     ("\x1b[31mred", "i0", "h", "actor_id"),  # would recolour `physhsi status`
+     ("a b", "i0", "h", "actor_id"),
+     ("a0", "", "h", "incarnation"),
+     ("a0", "i\n0", "h", "incarnation"),
+     ("a0", "i0", "h\x07", "host"),
+     ("a0", "i0", "h" * 129, "host")],
+)  # fmt: skip
+def test_register_refuses_long_and_odd_ids(
+    served: tuple[LearnerService, LearnerClient], actor_id: str, incarnation: str, host: str, field: str
+) -> None:
+    service, client = served
+    with pytest.raises(grpc.RpcError) as info:
+        client.register(actor_id, host, M, incarnation)
+    assert info.value.code() == grpc.StatusCode.INVALID_ARGUMENT
+    details = info.value.details() or ""
+    assert f"'{field}'" in details and "\x1b" not in details and len(details) < 300  # the value is not echoed
+    assert _state_sizes(service) == {"buckets": 0, "seq_windows": 0, "stats": 0, "actors": 0}
+    assert service.status()["actors"] == []
+
+
+def test_longest_allowed_id_and_all_allowed_characters_register(
+    served: tuple[LearnerService, LearnerClient],
+) -> None:
+    service, client = served
+    for actor_id in ("a" * 128, "Ray-Actor_0.local:1@node/7"):
+        client.register(actor_id, "node-1.cluster.local", M, "inc-0")
+    assert {r["id"] for r in service.status()["actors"]} == {"a" * 128, "Ray-Actor_0.local:1@node/7"}
+
+
+def test_rejected_fragments_with_distinct_ids_leave_no_state(
+    served: tuple[LearnerService, LearnerClient],
+) -> None:
+    service, client = served
+    client.register("a0", "h", M, "i0")
+    assert _stream_error(client, _msg()) is None
+    baseline = _state_sizes(service)
+    assert baseline == {"buckets": 1, "seq_windows": 1, "stats": 1, "actors": 1}
+    for i in range(40):  # the report: 40 distinct 2 MB ids grew the learner by 84 MB
+        err = _stream_error(client, _msg(actor=f"{i:02d}" + "z" * (2 << 20)))
+        assert err is not None and err.code() == grpc.StatusCode.INVALID_ARGUMENT
+    for i in range(10):  # well-formed but never registered
+        err = _stream_error(client, _msg(actor=f"ghost-{i}"))
+        assert err is not None and "not registered" in (err.details() or "")
+    assert _state_sizes(service) == baseline
+    status = service.status()
+    assert status["fragments"]["rejected"] == 50 and status["samples"]["received"] == T * M
+    assert [r["id"] for r in status["actors"]] == ["a0"] and status["actors"][0]["rejects"] == 0
+
+
+def test_registrations_that_stop_heartbeating_expire_with_their_state() -> None:
+    service = _service(expire_after=1.0)
+    client = LearnerClient(service.grpc_address)
+    try:
+        client.register("quiet", "h", M, "i0")
+        client.register("alive", "h", M, "i0")
+        assert _stream_error(client, _msg(actor="quiet")) is None
+        assert _stream_error(client, _msg(actor="alive")) is None
+        assert _state_sizes(service) == {"buckets": 2, "seq_windows": 2, "stats": 2, "actors": 2}
+        deadline = time.monotonic() + 10.0
+        while [r.actor_id for r in service.control.actors()] != ["alive"]:  # the maintenance tick expires
+            assert time.monotonic() < deadline, "the silent registration did not expire"
+            assert client.heartbeat("alive", "i0", 0).known
+            time.sleep(0.2)
+        assert _state_sizes(service) == {"buckets": 1, "seq_windows": 1, "stats": 1, "actors": 1}
+        assert not client.heartbeat("quiet", "i0", 0).known  # tells the actor to register again
+        err = _stream_error(client, _msg(actor="quiet", seq=1))
+        assert err is not None and "not registered" in (err.details() or "")
+        client.register("quiet", "h", M, "i0")
+        assert _stream_error(client, _msg(actor="quiet", seq=1)) is None
+    finally:
+        client.close()
+        service.stop()
+
+
+def test_registered_actor_count_is_capped() -> None:
+    service = _service(max_registered_actors=2)
+    client = LearnerClient(service.grpc_address)
+    try:
+        client.register("a0", "h", M, "i0")
+        client.register("a1", "h", M, "i0")
+        with pytest.raises(grpc.RpcError) as info:
+            client.register("a2", "h", M, "i0")
+        assert info.value.code() == grpc.StatusCode.RESOURCE_EXHAUSTED
+        assert "service.max_registered_actors=2" in (info.value.details() or "")
+        reply = client.register("a1", "h", M, "i1")  # a known id may re-register (a restart)
+        assert reply.restarts == 1 and len(service.control.actors()) == 2
+    finally:
+        client.close()
+        service.stop()
+
+
+def test_a_new_incarnation_drops_the_old_seq_window(served: tuple[LearnerService, LearnerClient]) -> None:
+    service, client = served
+    for inc in ("i0", "i1", "i2"):
+        client.register("a0", "h", M, inc)
+        acks = list(client.stub.StreamFragments(iter([_msg(inc=inc)]), timeout=10))
+        assert acks[0].result == learner_pb2.ACK_RESULT_ACCEPTED
+    assert service.pipeline.state_sizes() == {"buckets": 1, "seq_windows": 1}

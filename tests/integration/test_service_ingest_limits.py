@@ -1,0 +1,191 @@
+"""Input limits of the learner service over a real gRPC server on loopback (issue 17, part A).
+
+Finite but absurd values, per-episode flags outside {0, 1}, far-future seqs, negative shapes and garbage
+protobuf bytes must each be refused with INVALID_ARGUMENT naming what is wrong, counted, and must leave
+the learner's counters and queue as they were.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+
+import grpc
+import numpy as np
+import pytest
+
+from learner.service.client import LearnerClient
+from learner.service.codec import encode_fragment, encode_tensor
+from learner.service.server import LearnerService, ServiceOptions
+from learner.service.sink_core import SinkCore
+from learner.service.synthetic import mlp_arrays, synthetic_fragment
+from learner.service.wire import _METHODS, SERVICE_NAME
+from physhsi.config import load_config
+from physhsi.fragment import ValueBounds
+from protos.physhsi.v1 import fragment_pb2, learner_pb2
+
+OBS, AMP, T, M = 10, 16, 4, 2
+Mutation = Callable[[fragment_pb2.TrajectoryFragment], None]
+
+
+@pytest.fixture
+def served() -> Iterator[tuple[LearnerService, SinkCore, LearnerClient]]:
+    core = SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=100)
+    service = LearnerService(
+        core, ServiceOptions(obs_dim=OBS, amp_dim=AMP, status_port=-1, fragments_per_second=0.0)
+    ).start()
+    client = LearnerClient(service.grpc_address)
+    client.register("a0", "h", M, "i0")
+    yield service, core, client
+    client.close()
+    service.stop()
+
+
+def _msg(seq: int = 0, episodes: bool = False) -> fragment_pb2.TrajectoryFragment:
+    frag = synthetic_fragment(np.random.default_rng(seq), actor_id="a0", incarnation="i0", seq=seq,
+                              steps=T, envs=M, obs_dim=OBS, amp_dim=AMP,
+                              timeout_prob=0.3 if episodes else 0.0)  # fmt: skip
+    return encode_fragment(frag)
+
+
+def _send(client: LearnerClient, *msgs: fragment_pb2.TrajectoryFragment) -> tuple[list, grpc.RpcError | None]:
+    """Returns (acks received, the error that ended the stream or None)."""
+    acks: list = []
+    try:
+        for ack in client.stub.StreamFragments(iter(msgs), timeout=10):
+            acks.append(ack)
+    except grpc.RpcError as exc:
+        return acks, exc
+    return acks, None
+
+
+def _set_first(tensor: fragment_pb2.Tensor, value: float) -> None:
+    arr = np.frombuffer(tensor.data, np.float32).copy()
+    arr[0] = value
+    tensor.data = arr.tobytes()
+
+
+@pytest.mark.parametrize(
+    ("field", "mutate"),
+    [("obs", lambda m: _set_first(m.obs, 3.4e38)),
+     ("obs", lambda m: _set_first(m.obs, -3.4e38)),
+     ("amp_obs", lambda m: _set_first(m.amp_obs, 3.4e38)),
+     ("actions", lambda m: _set_first(m.actions, -1e3)),
+     ("logp", lambda m: _set_first(m.logp, -3e38)),
+     ("task_rewards", lambda m: _set_first(m.task_rewards, 1e9)),
+     ("episode_returns", lambda m: _set_first(m.episode_stats.returns, 3e38)),
+     ("episode_successes", lambda m: encode_tensor(np.array([7.0, -3.0] + [1.0] * (len(
+         m.episode_stats.successes.data) // 4 - 2), np.float32), m.episode_stats.successes))],
+)  # fmt: skip
+def test_extreme_finite_values_are_rejected_and_change_nothing(
+    served: tuple[LearnerService, SinkCore, LearnerClient], field: str, mutate: Mutation
+) -> None:
+    service, core, client = served
+    bad = _msg(1, episodes=True)
+    assert len(bad.episode_stats.successes.data) >= 8  # at least two finished episodes to corrupt
+    mutate(bad)
+    before = service.status()
+    acks, err = _send(client, bad)
+    assert not acks and err is not None and err.code() == grpc.StatusCode.INVALID_ARGUMENT
+    assert f"'{field}'" in (err.details() or "")
+    after = service.status()
+    assert after["fragments"]["rejected"] == 1 and after["fragments"]["fragments_accepted"] == 0
+    assert after["samples"] == before["samples"] and after["episodes"] == before["episodes"]
+    assert core.fragments == [] and after["queue"]["depth"] == 0
+    acks, err = _send(client, _msg(1, episodes=True))  # the honest fragment with the same seq is welcome
+    assert err is None and acks[0].result == learner_pb2.ACK_RESULT_ACCEPTED
+
+
+def test_value_bounds_come_from_the_config() -> None:
+    cfg = load_config(None, ["service.max_abs_obs=20", "service.max_abs_reward=0.5", "service.seq_window=7"])
+    opts = ServiceOptions.from_config(cfg, OBS, AMP, status_port=-1, grpc_port=0, fragments_per_second=0.0)
+    assert opts.bounds == ValueBounds(obs=20.0, reward=0.5) and opts.seq_window == 7
+    core = SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=10)
+    service = LearnerService(core, opts).start()
+    client = LearnerClient(service.grpc_address)
+    client.register("a0", "h", M, "i0")
+    msg = _msg(0)
+    encode_tensor(np.full((T, M), 0.75, np.float32), msg.task_rewards)  # fine by default, not here
+    err = _send(client, msg)[1]
+    assert err is not None and "'task_rewards'" in (err.details() or "") and "limit 0.5" in err.details()
+    client.close()
+    service.stop()
+
+
+def test_seq_far_ahead_is_rejected_and_later_seqs_still_count(
+    served: tuple[LearnerService, SinkCore, LearnerClient],
+) -> None:
+    service, core, client = served
+    acks, err = _send(client, _msg(0))
+    assert err is None and acks[0].result == learner_pb2.ACK_RESULT_ACCEPTED
+    far = _msg(1)
+    far.seq = 2**64 - 1
+    acks, err = _send(client, far)
+    assert err is not None and err.code() == grpc.StatusCode.INVALID_ARGUMENT
+    assert "'seq'" in (err.details() or "")
+    lead = _msg(1)
+    lead.seq = 4096 + 1  # newest is 0: one past the window
+    err = _send(client, lead)[1]
+    assert err is not None and "'seq'" in (err.details() or "") and "seq_window=4096" in err.details()
+    acks, err = _send(client, _msg(1), _msg(2))  # before the fix: both "duplicates" of 2^64-1
+    assert err is None and [a.result for a in acks] == [learner_pb2.ACK_RESULT_ACCEPTED] * 2
+    status = service.status()
+    assert status["fragments"]["duplicates"] == 0 and status["fragments"]["rejected"] == 2
+    assert [f.seq for f in core.fragments] == [0, 1, 2]
+
+
+def test_samples_received_counts_only_validated_fragments(
+    served: tuple[LearnerService, SinkCore, LearnerClient],
+) -> None:
+    service, _, client = served
+    negative = _msg(0)
+    negative.actions.shape[:] = [-(10**9), 1, 28]
+    huge = _msg(0)
+    huge.obs.shape[:] = [2**40, 2**40, 1]
+    for bad in (negative, huge):
+        assert _send(client, bad)[1] is not None
+    status = service.status()
+    assert status["samples"]["received"] == 0 and status["fragments"]["fragments_received"] == 2
+    assert _send(client, _msg(0))[1] is None
+    assert service.status()["samples"]["received"] == T * M
+
+
+def _raw_call(service: LearnerService, method: str, payload: bytes) -> grpc.RpcError:
+    """Sends `payload` as the request bytes of `method`; returns the RpcError it must end with."""
+    channel = grpc.insecure_channel(service.grpc_address)
+    kind = _METHODS[method][0]
+    path = f"/{SERVICE_NAME}/{method}"
+    ident: Callable[[bytes], bytes] = lambda b: b  # noqa: E731 - raw bytes both ways
+    try:
+        if kind == "ss":
+            list(channel.stream_stream(path, ident, ident)(iter([payload]), timeout=10))
+        elif kind == "us":
+            list(channel.unary_stream(path, ident, ident)(payload, timeout=10))
+        else:
+            channel.unary_unary(path, ident, ident)(payload, timeout=10)
+    except grpc.RpcError as exc:
+        return exc
+    finally:
+        channel.close()
+    raise AssertionError(f"{method} accepted garbage bytes")
+
+
+@pytest.mark.parametrize("method", ["StreamFragments", "Register", "SubscribeWeights"])
+def test_garbage_protobuf_bytes_are_invalid_argument_and_counted(
+    served: tuple[LearnerService, SinkCore, LearnerClient], method: str
+) -> None:
+    service, _, client = served
+    err = _raw_call(service, method, b"\xff\xff\xff\xff\x0f garbage")
+    assert err.code() == grpc.StatusCode.INVALID_ARGUMENT, err.details()
+    request_type = _METHODS[method][1].DESCRIPTOR.full_name
+    assert f"not a valid {request_type} message" in (err.details() or "")
+    status = service.status()
+    assert status["fragments"]["malformed"] == 1 and status["samples"]["received"] == 0
+    assert _send(client, _msg(0))[1] is None  # the service is unharmed
+    assert service.healthy()[0]
+
+
+def test_every_learner_rpc_gets_the_tolerant_deserializer() -> None:
+    methods = learner_pb2.DESCRIPTOR.services_by_name["Learner"].methods
+    assert {m.name: m.input_type.full_name for m in methods} == {
+        name: spec[1].DESCRIPTOR.full_name for name, spec in _METHODS.items()
+    }
