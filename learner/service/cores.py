@@ -16,7 +16,7 @@ import numpy as np
 from learner.service.sink_core import SinkCore
 from learner.service.synthetic import mlp_arrays
 from learner.service.trainer_loop import Checkpointer
-from learner.service.version_mark import read_mark
+from learner.service.version_mark import version_after_restart
 from physhsi.config import Config
 from physhsi.errors import ConfigError
 
@@ -79,10 +79,10 @@ def learner_core(cfg: Config, obs_dim: int, amp_dim: int, resume: bool) -> tuple
     existing = list_checkpoints(run_dir) if resume else []
     if existing:
         core = load_learner(existing[-1], sampler, cfg.learner.device, cfg)
-        # Continue above every version published before the restart (keeps versions monotonic).
-        core.version = max(core.version, read_mark(run_dir) + 1)
     else:
         core = Learner(cfg, obs_dim, amp_dim, sampler, cfg.learner.device)
+    if resume:  # continue above every version published before the restart, checkpoint or not
+        core.version = version_after_restart(core.version, run_dir)
     return core, checkpointer_for(run_dir, cfg.learner.keep_checkpoints)
 
 
@@ -105,6 +105,8 @@ def build_service(
     checkpointer = None
     if core == "sink":
         the_core: Any = sink_core(cfg, obs)
+        if resume:  # the sink has no checkpoints; its versions still must not go backwards
+            the_core.version = version_after_restart(the_core.version, cfg.learner.run_dir)
     else:
         the_core, checkpointer = learner_core(cfg, obs, amp, resume)
     return LearnerService(the_core, ServiceOptions.from_config(cfg, obs, amp), checkpointer)

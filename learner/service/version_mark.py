@@ -26,6 +26,15 @@ def read_mark(run_dir: str | Path) -> int:
         return -1
 
 
+def version_after_restart(version: int, run_dir: str | Path) -> int:
+    """Returns the version a resumed learner starts at: `version`, lifted above the mark of `run_dir`.
+
+    Applies with or without a checkpoint: a learner killed at v9 before its first checkpoint restarts at
+    v10 (not 0), so the actors still on v9 are neither ahead of it nor dropped as stale.
+    """
+    return max(int(version), read_mark(run_dir) + 1)
+
+
 class VersionMarkSink:
     """A WeightSink that writes the published version to `run_dir/weights_version` (atomically)."""
 
