@@ -189,11 +189,11 @@ class IngestPipeline:
             raise RateLimited(f"actor {actor!r} exceeds {self.limits.fragments_per_second} fragments/s")
         try:
             frag = self._decode(msg)
-            self.tracker.validated(frag.num_samples)
             fresh = self._reserve(frag)
         except DataError as exc:
             self.tracker.dropped(actor, "rejected", str(exc))
             raise
+        self.tracker.validated(frag.num_samples)  # after every check that can reject it
         self.control.touch(frag.actor_id)
         key = (frag.actor_id, frag.incarnation)
         if not fresh:

@@ -130,6 +130,7 @@ def test_seq_far_ahead_is_rejected_and_later_seqs_still_count(
     assert err is None and [a.result for a in acks] == [learner_pb2.ACK_RESULT_ACCEPTED] * 2
     status = service.status()
     assert status["fragments"]["duplicates"] == 0 and status["fragments"]["rejected"] == 2
+    assert status["samples"]["received"] == 3 * T * M  # the rejected seqs are not counted
     assert [f.seq for f in core.fragments] == [0, 1, 2]
 
 

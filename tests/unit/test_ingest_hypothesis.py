@@ -1,0 +1,179 @@
+"""Property: rejected input leaves the learner's state as it was (issue 17, part A).
+
+Hypothesis drives the decoder and the ingest path (the real IngestPipeline, ControlState and StatusTracker
+the service composes) with extreme finite values, huge and negative shapes, far-off sequence numbers and
+long or odd ids. Each mutation makes the fragment invalid; the test asserts it is refused with DataError
+and that normaliser moments, counters and the sizes of every per-id dict are unchanged.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from learner.service.codec import decode_fragment, encode_fragment
+from learner.service.control import ControlState
+from learner.service.ids import MAX_ID_CHARS
+from learner.service.ingest import IngestLimits, IngestPipeline
+from learner.service.stats import StatusTracker
+from learner.service.synthetic import synthetic_fragment
+from physhsi.errors import DataError
+from physhsi.fragment import ValueBounds
+from physhsi.models import RunningNorm
+from protos.physhsi.v1 import fragment_pb2
+
+OBS, AMP, T, M = 6, 8, 3, 2
+Mutation = Callable[[fragment_pb2.TrajectoryFragment], None]
+FLOAT_FIELDS = ("obs", "amp_obs", "actions", "logp", "task_rewards", "episode_stats.returns")
+TENSOR_FIELDS = ("obs", "amp_obs", "actions", "logp", "task_rewards", "terminations", "timeouts")
+SETTINGS = settings(
+    max_examples=50, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
+
+
+def _msg(seq: int, actor: str = "a0") -> fragment_pb2.TrajectoryFragment:
+    frag = synthetic_fragment(np.random.default_rng(seq), actor_id=actor, incarnation="i0", seq=seq,
+                              steps=T, envs=M, obs_dim=OBS, amp_dim=AMP, timeout_prob=0.3)  # fmt: skip
+    return encode_fragment(frag)
+
+
+def _tensor(msg: fragment_pb2.TrajectoryFragment, field: str) -> fragment_pb2.Tensor:
+    owner: Any = msg
+    for part in field.split("."):
+        owner = getattr(owner, part)
+    return owner
+
+
+def _extreme_value(field: str, index: int, value: float) -> Mutation:
+    def mutate(msg: fragment_pb2.TrajectoryFragment) -> None:
+        tensor = _tensor(msg, field)
+        arr = np.frombuffer(tensor.data, np.float32).copy()
+        assert arr.size, f"{field} is empty in this fragment: nothing to corrupt"
+        arr[index % arr.size] = value
+        tensor.data = arr.tobytes()
+
+    return mutate
+
+
+def _shape(field: str, shape: list[int]) -> Mutation:
+    def mutate(msg: fragment_pb2.TrajectoryFragment) -> None:
+        _tensor(msg, field).shape[:] = shape
+
+    return mutate
+
+
+def _set(name: str, value: object) -> Mutation:
+    return lambda msg: setattr(msg, name, value)
+
+
+_magnitude = st.floats(min_value=1.01e6, max_value=3.4e38)  # beyond every default bound, still finite
+_extremes = st.builds(
+    _extreme_value, st.sampled_from(FLOAT_FIELDS), st.integers(0, 1000),
+    st.one_of(_magnitude, _magnitude.map(lambda x: -x)),
+)  # fmt: skip
+_dims = st.integers(-(2**63), 2**63 - 1) | st.integers(-3, 3) | st.just(2**31 + 1)
+_shapes = st.builds(_shape, st.sampled_from(TENSOR_FIELDS), st.lists(_dims, max_size=9))
+_seqs = st.builds(_set, st.just("seq"), st.integers(4096 + 1, 2**64 - 1))  # newest seen is 0
+_bad_ids = st.one_of(
+    st.text(min_size=MAX_ID_CHARS + 1, max_size=4 * MAX_ID_CHARS),  # too long
+    st.text(max_size=20).map(lambda s: s + "\x1b[31m"),  # escape sequence
+    st.text(st.characters(blacklist_characters="a0"), min_size=1, max_size=8).filter(
+        lambda s: any(not (c.isascii() and (c.isalnum() or c in "._:@/-")) for c in s)
+    ),
+    st.from_regex(r"[A-Za-z0-9._:@/-]{1,128}", fullmatch=True).filter(lambda s: s != "a0"),  # unregistered
+)
+_ids = st.builds(_set, st.sampled_from(["actor_id", "incarnation"]), _bad_ids)
+
+
+class IngestSide:
+    """The ingest side of one service plus the obs normalizer its accepted fragments would feed."""
+
+    def __init__(self) -> None:
+        self.control = ControlState(1, max_actors=8)
+        self.tracker = StatusTracker()
+        limits = IngestLimits(OBS, AMP, fragments_per_second=0.0)
+        self.pipeline = IngestPipeline(limits, self.control, self.tracker, lambda: 0, queue_size=64)
+        self.norm = RunningNorm(OBS)
+        self.control.register("a0", "h", M, "i0")
+
+    def submit(self, msg: fragment_pb2.TrajectoryFragment) -> int | None:
+        """Submits `msg`; moves whatever the pipeline queued into the normalizer, as training would."""
+        try:
+            return self.pipeline.submit(msg, lambda: True)
+        finally:
+            while (frag := self.pipeline.get(timeout=0.0)) is not None:
+                self.norm.update(torch.from_numpy(frag.obs.reshape(-1, OBS)))
+
+    def snapshot(self) -> dict[str, Any]:
+        """Returns every piece of state rejected input must not touch (copies)."""
+        totals = {
+            k: v for k, v in vars(self.tracker.totals).items() if k not in ("fragments_received", "rejected")
+        }
+        actors = {
+            key: {k: v for k, v in vars(st_).items() if k not in ("window", "rejects", "last_reject")}
+            for key, st_ in self.tracker.actor_stats().items()
+        }
+        return {
+            "totals": totals,
+            "actors": actors,
+            "registry": [(r.actor_id, r.incarnation) for r in self.control.actors()],
+            "sizes": self.pipeline.state_sizes(),
+            "norm": [t.clone() for t in (self.norm.mean, self.norm.var, self.norm.count)],
+            "episodes": self.tracker.episodes.section(),
+        }
+
+
+def _same(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    norm_a, norm_b = a.pop("norm"), b.pop("norm")
+    return a == b and all(torch.equal(x, y) for x, y in zip(norm_a, norm_b, strict=True))
+
+
+@SETTINGS
+@given(st.one_of(_extremes, _shapes, _seqs, _ids))
+def test_rejected_input_leaves_the_learner_state_unchanged(mutate: Mutation) -> None:
+    learner = IngestSide()
+    assert learner.submit(_msg(0)) is not None  # a valid fragment first: the state to protect
+    before = learner.snapshot()
+    bad = _msg(1)
+    mutate(bad)
+    with pytest.raises(DataError):
+        learner.submit(bad)
+    after = learner.snapshot()
+    assert _same(before, after), (before, after)
+    assert learner.tracker.totals.rejected == 1 and len(learner.tracker.actor_stats()) == 1
+    assert learner.submit(_msg(1)) is not None  # the honest fragment with that seq still gets in
+    assert learner.tracker.totals.fragments_accepted == 2
+
+
+@SETTINGS
+@given(st.one_of(_extremes, _shapes))
+def test_the_decoder_refuses_extreme_values_and_bad_shapes(mutate: Mutation) -> None:
+    msg = _msg(1)
+    mutate(msg)
+    with pytest.raises(DataError, match=r"fragment field '[a-z_.]+'"):
+        decode_fragment(msg, OBS, AMP)
+
+
+@SETTINGS
+@given(_extremes)
+def test_the_same_values_within_the_bounds_are_accepted(mutate: Mutation) -> None:
+    """Controls the property above: the probes do see a change when a fragment is accepted."""
+    learner = IngestSide()
+    learner.pipeline.limits = IngestLimits(OBS, AMP, fragments_per_second=0.0, bounds=_unbounded())
+    before = learner.snapshot()
+    msg = _msg(0)
+    mutate(msg)
+    assert learner.submit(msg) is not None
+    assert not _same(before, learner.snapshot())
+    assert torch.all(learner.norm.mean.abs() <= 1e6)  # the normalizer clips what got through
+
+
+def _unbounded() -> ValueBounds:
+    big = 3.5e38  # above float32's largest finite value: nothing finite is out of bounds
+    return ValueBounds(obs=big, amp_obs=big, action=big, logp=big, reward=big, episode_return=big)
