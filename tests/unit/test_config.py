@@ -100,6 +100,18 @@ def test_inconsistent_values_rejected() -> None:
         load_config(overrides=["learner.device=tpu"])
 
 
+@pytest.mark.parametrize(
+    ("override", "key"),
+    [("service.max_abs_obs=0", "service.max_abs_obs"), ("service.max_abs_reward=-1", "service.max_abs_reward"),
+     ("service.seq_window=0", "service.seq_window"), ("actors.expire_after_seconds=-1", "actors.expire_after_seconds"),
+     ("service.max_registered_actors=0", "service.max_registered_actors")],
+)  # fmt: skip
+def test_input_limits_must_be_positive(override: str, key: str) -> None:
+    with pytest.raises(ConfigError, match=rf"{key} must be"):
+        load_config(None, [override])
+    assert load_config(None, ["service.max_abs_obs=5e4"]).service.max_abs_obs == 5e4
+
+
 def test_yaml_round_trip(tmp_path: Path) -> None:
     cfg = load_config(overrides=["ppo.policy_hidden=[7, 5, 3]", "scene.box_size=[1, 2, 3]", "name=rt"])
     path = save_config(cfg, tmp_path / "run" / "config.yaml")
