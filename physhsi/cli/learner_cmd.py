@@ -33,7 +33,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--core", choices=["learner", "sink"], default="learner",
                         help="'sink' accepts fragments without training (transport tests and benchmarks)")  # fmt: skip
-    parser.add_argument("--resume", action="store_true", help="load the newest checkpoint in the run dir and continue above its weight-version mark")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="load the newest checkpoint in the run dir and continue above its weight-version mark",
+    )
 
 
 def _config(args: argparse.Namespace) -> Config:
