@@ -18,15 +18,14 @@ import numpy as np
 import torch
 from torch import nn
 
-from learner.amp import disc_accuracy, disc_bce_loss, gradient_penalty, squared_weights
+from learner.amp import disc_accuracy, disc_bce_loss, gradient_penalty, squared_weights, total_reward
 from learner.amp import style_reward as amp_style_reward
-from learner.amp import total_reward
 from learner.batch import Batch, amp_observations, build_batch, fragment_logp, observations
 from learner.ppo import bounds_loss, normalize_advantages, ppo_clip_loss, value_loss
 from learner.replay import SampleBuffer
 from physhsi.config import Config
 from physhsi.errors import DataError
-from physhsi.fragment import Fragment
+from physhsi.fragment import Fragment, ValueBounds
 from physhsi.models import Networks, PolicyState, gaussian_logp
 from physhsi.seeding import derive_seed
 
@@ -109,16 +108,17 @@ class Learner:
         self._pending: list[Fragment] = []
         self._pending_samples = 0
         self._last_seq: dict[str, int] = {}
+        self.bounds = ValueBounds.from_service(cfg.service)  # the service's limits, checked again here
 
     # ------------------------------------------------------------------ data in
     def ingest(self, fragment: Fragment) -> bool:
         """Queues `fragment` for the next update; returns False when dropped (stale, duplicate, future).
 
-        Raises DataError if its shapes or values are invalid. A fragment is stale when it was collected
+        Raises DataError if its shapes or values are invalid (values beyond `cfg.service.max_abs_*`). A fragment is stale when it was collected
         more than `cfg.ppo.max_policy_lag` versions ago; a duplicate repeats (or precedes) a `seq` already
         seen from the same actor incarnation (streams are ordered, so a lower seq is a resend).
         """
-        fragment.validate(self.obs_dim, self.amp_dim, self.action_dim)
+        fragment.validate(self.obs_dim, self.amp_dim, self.action_dim, self.bounds)
         self.counters["fragments_received"] += 1
         self.counters["samples_received"] += fragment.num_samples
         key = f"{fragment.actor_id}\x1f{fragment.incarnation}"
@@ -302,7 +302,11 @@ class Learner:
         amp = self.cfg.amp
         out = {key: float(np.mean(values)) for key, values in stats.items()}
         reward = total_reward(
-            batch.task_rewards, batch.style_rewards, amp.task_reward_weight, amp.style_reward_weight, amp.alive_bonus
+            batch.task_rewards,
+            batch.style_rewards,
+            amp.task_reward_weight,
+            amp.style_reward_weight,
+            amp.alive_bonus,
         )
         out.update(
             learning_rate=self.learning_rate,

@@ -7,6 +7,7 @@ the pure learner core, the gRPC codec and the rollout loop all share it without 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -28,6 +29,18 @@ class ValueBounds:
     reward: float = 1e3  # task_rewards, per step
     episode_return: float = 1e6  # episode_returns, per finished episode
     episode_length: int = 10_000_000  # episode_lengths, control steps
+
+    @classmethod
+    def from_service(cls, service: Any) -> ValueBounds:
+        """Returns the bounds set by a `ServiceConfig` (its `max_abs_*` fields; duck-typed, no import)."""
+        return cls(
+            obs=float(service.max_abs_obs),
+            amp_obs=float(service.max_abs_amp_obs),
+            action=float(service.max_abs_action),
+            logp=float(service.max_abs_logp),
+            reward=float(service.max_abs_reward),
+            episode_return=float(service.max_abs_episode_return),
+        )
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -243,3 +244,15 @@ def test_update_reports_episode_length_fall_rate_and_explained_variance() -> Non
     assert math.isfinite(metrics["explained_variance"]) and metrics["explained_variance"] <= 1.0
     later = train(learner, 1, seq0=2)[0]  # fragments of an older actor (no lengths/falls)
     assert "fall_rate" not in later and "episode_length" not in later and "explained_variance" in later
+
+
+def test_ingest_applies_the_configured_value_bounds() -> None:
+    cfg = tiny_config()
+    default = new_learner(cfg)
+    wide = new_learner(dataclasses.replace(cfg, service=dataclasses.replace(cfg.service, max_abs_obs=5e4)))
+    frag = make_fragment(default, seq=0, seed=0)
+    frag.obs[0, 0, 0] = 2e4  # finite, over the default 1e4 bound
+    with pytest.raises(DataError, match=r"'obs'.*exceeds the limit 10000"):
+        default.ingest(frag)
+    assert default.counters["fragments_received"] == 0
+    assert wide.ingest(frag)  # service.max_abs_obs=5e4: the core agrees with the service
