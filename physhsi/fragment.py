@@ -25,7 +25,9 @@ class ValueBounds:
     obs: float = 1e4  # obs and timeout_obs
     amp_obs: float = 1e4
     action: float = 1e2  # normalized action units
-    logp: float = 1e4  # nats; a sampled 28-D Gaussian action is within +-300 even at std 0.02
+    # nats; a sampled 28-D Gaussian action is within +-300 even at std 0.02, but a log-prob recomputed for
+    # an action far from the mean (off-policy, tiny std) reaches 1e4 and more, so the bound is loose
+    logp: float = 1e6
     reward: float = 1e3  # task_rewards, per step
     episode_return: float = 1e6  # episode_returns, per finished episode
     episode_length: int = 10_000_000  # episode_lengths, control steps

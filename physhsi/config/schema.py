@@ -177,7 +177,7 @@ class ServiceConfig:
     max_abs_obs: float = 1e4  # obs, timeout_obs
     max_abs_amp_obs: float = 1e4
     max_abs_action: float = 1e2  # normalized action units
-    max_abs_logp: float = 1e4  # nats
+    max_abs_logp: float = 1e6  # nats
     max_abs_reward: float = 1e3  # task_rewards per step
     max_abs_episode_return: float = 1e6  # episode_stats.returns
     seq_window: int = 4096  # a fragment's seq may lead the newest seen seq of its incarnation by this much

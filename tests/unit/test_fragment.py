@@ -81,7 +81,7 @@ def _extreme(frag: Fragment, field: str, value: float) -> Fragment:
 @pytest.mark.parametrize(
     ("field", "value"),
     [("obs", 3.4e38), ("obs", -3.4e38), ("timeout_obs", 2e4), ("amp_obs", -1e5), ("actions", 101.0),
-     ("logp", -2e4), ("task_rewards", 1001.0), ("task_rewards", -1e9)],
+     ("logp", -2e6), ("task_rewards", 1001.0), ("task_rewards", -1e9)],
 )  # fmt: skip
 def test_finite_but_extreme_values_are_rejected_naming_the_field(field: str, value: float) -> None:
     frag = _extreme(make_fragment(), field, value)
