@@ -12,6 +12,7 @@ from collections.abc import Iterator
 import grpc
 import numpy as np
 import pytest
+from redis_server import RedisServer, redis_server  # noqa: F401  (fixture)
 
 from learner.service.client import LearnerClient
 from learner.service.codec import encode_fragment
@@ -134,6 +135,28 @@ def test_registrations_that_stop_heartbeating_expire_with_their_state() -> None:
     finally:
         client.close()
         service.stop()
+
+
+def test_expiry_also_removes_the_redis_copy(redis_server: RedisServer) -> None:  # noqa: F811
+    service = _service(expire_after=0.5, redis_url=redis_server.url)
+    client = LearnerClient(service.grpc_address)
+    try:
+        client.register("quiet", "h", M, "i0")
+        client.register("alive", "h", M, "i0")
+        assert redis_server.client().hkeys("physhsi:actors") != []
+        deadline = time.monotonic() + 10.0
+        while sorted(redis_server.client().hkeys("physhsi:actors")) != [b"alive"]:
+            assert time.monotonic() < deadline, "the expired record stayed in redis"
+            client.heartbeat("alive", "i0", 0)
+            time.sleep(0.1)
+    finally:
+        client.close()
+        service.stop()
+    restarted = _service(redis_url=redis_server.url)  # a learner restart does not bring it back
+    try:
+        assert [r.actor_id for r in restarted.control.actors()] == ["alive"]
+    finally:
+        restarted.stop()
 
 
 def test_registered_actor_count_is_capped() -> None:
