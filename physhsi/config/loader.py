@@ -170,26 +170,12 @@ def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -
 
 
 def validate(cfg: Config, source: str = "config") -> None:
-    """Raises ConfigError when values are individually typed right but inconsistent together."""
-    checks = [
-        (cfg.env.sim_hz % cfg.env.control_hz == 0, "env.sim_hz must be a multiple of env.control_hz"),
-        (cfg.env.num_envs >= 1, "env.num_envs must be >= 1"),
-        (cfg.env.amp_history >= 2, "env.amp_history must be >= 2"),
-        (0.0 <= cfg.env.rsi_prob <= 1.0, "env.rsi_prob must be in [0, 1]"),
-        (
-            0 < cfg.env.min_object_distance <= cfg.env.max_object_distance,
-            "env.min_object_distance must be > 0 and <= env.max_object_distance",
-        ),
-        (cfg.ppo.horizon >= 1, "ppo.horizon must be >= 1"),
-        (cfg.ppo.minibatch_size >= 1, "ppo.minibatch_size must be >= 1"),
-        (0 < cfg.ppo.gamma <= 1, "ppo.gamma must be in (0, 1]"),
-        (cfg.learner.device in ("cpu", "cuda"), "learner.device must be 'cpu' or 'cuda'"),
-        (0 <= cfg.service.grpc_port < 65536, "service.grpc_port must be a port number"),
-        (0 <= cfg.service.status_port < 65536, "service.status_port must be a port number"),
-    ]
-    for ok, message in checks:
-        if not ok:
-            raise ConfigError(f"{source}: {message}")
+    """Raises ConfigError naming `source` and the first broken value invariant (`physhsi.config.invariants`)."""
+    from physhsi.config.invariants import violations
+
+    problems = violations(cfg)
+    if problems:
+        raise ConfigError(f"{source}: {problems[0]}")
 
 
 def dump_config(cfg: Config) -> str:

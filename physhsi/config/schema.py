@@ -132,6 +132,9 @@ class ActorsConfig:
     """Ray rollout actors."""
 
     num_actors: int = 2
+    # Upper bound of num_actors / `physhsi scale`; also sizes the learner's gRPC stream budget (2 streams
+    # per actor), so it is the knob behind service concurrency (docs/deploy.md "Concurrency limits").
+    max_actors: int = 64
     envs_per_actor: int = 16
     max_unacked_fragments: int = 2  # backpressure credit K
     send_queue_size: int = 4
@@ -165,7 +168,9 @@ class ServiceConfig:
     max_message_bytes: int = 16 * 1024 * 1024
     max_fragments_per_second_per_actor: float = 50.0
     redis_prefix: str = "physhsi"  # namespace of every Redis key of this run
-    grpc_workers: int = 64  # server threads; each open stream (fragments or weights) holds one
+    # gRPC threads reserved for short calls (Register, Heartbeat, Control, GetStatus, Health.Check). Long
+    # streams get their own threads on top: 2 x actors.max_actors + a few for Health.Watch.
+    grpc_workers: int = 16
     ingest_queue_fragments: int = 8  # accepted-but-untrained fragments before acks are withheld
     obs_dim: int = 0  # 0 = from physhsi.envs; set when serving without the env package
     amp_dim: int = 0  # 0 = from physhsi.envs

@@ -133,3 +133,29 @@ def test_exponent_floats_without_a_dot_are_numbers() -> None:
     assert cfg.ppo.learning_rate == 1e-4 and cfg.ppo.kl_target == 0.02
     with pytest.raises(ConfigError, match=r"ppo\.learning_rate"):
         load_config(overrides=["ppo.learning_rate=fast"])
+
+
+@pytest.mark.parametrize(
+    ("override", "fragment"),
+    [
+        ("ppo.batch_samples=-128", "ppo.batch_samples = -128: must be a finite number >= 1"),
+        ("ppo.learning_rate=-1e-4", "ppo.learning_rate = -0.0001: must be a finite number > 0"),
+        ("ppo.learning_rate=.nan", "ppo.learning_rate = nan: must be a finite number > 0"),
+        ("ppo.epochs=-3", "ppo.epochs = -3: must be"),
+        ("actors.num_actors=-2", "actors.num_actors = -2: must be"),
+        ("service.grpc_workers=0", "service.grpc_workers = 0: must be"),
+        ("actors.num_actors=65", "actors.num_actors = 65 must be <= actors.max_actors = 64"),
+        ("ppo.min_learning_rate=1", "ppo.min_learning_rate = 1 must be <= ppo.max_learning_rate"),
+    ],
+)
+def test_value_invariants_name_the_key(override: str, fragment: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        load_config(overrides=[override])
+    msg = str(err.value)
+    assert fragment in msg and "\n" not in msg
+
+
+def test_value_invariants_name_the_file(tmp_path: Path) -> None:
+    path = _write(tmp_path, "ppo:\n  epochs: 0\n")
+    with pytest.raises(ConfigError, match=rf"{path}: ppo\.epochs = 0"):
+        load_config(path)
