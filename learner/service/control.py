@@ -17,6 +17,8 @@ from typing import Any
 
 import redis
 
+from physhsi.errors import ConfigError
+
 log = logging.getLogger(__name__)
 
 REDIS_ERRORS = (redis.ConnectionError, redis.TimeoutError)
@@ -85,8 +87,10 @@ class ControlState:
         desired_actors: int,
         mirror: RedisControlMirror | None = None,
         clock: Callable[[], float] = time.time,
+        max_actors: int = 1 << 16,
     ) -> None:
         self._lock = threading.Lock()
+        self.max_actors = int(max_actors)
         self._clock = clock
         self._mirror = mirror
         self._dirty = mirror is not None
@@ -103,7 +107,7 @@ class ControlState:
             log.warning("redis unreachable at start; control state starts empty: %s", exc)
             return
         if "desired_actors" in control:
-            self.desired_actors = int(control["desired_actors"])
+            self.desired_actors = min(int(control["desired_actors"]), self.max_actors)
             self.paused = control.get("paused", "0") == "1"
         self._actors = actors
 
@@ -147,7 +151,14 @@ class ControlState:
             return sorted(self._actors.values(), key=lambda r: r.actor_id)
 
     def set_control(self, desired_actors: int | None = None, paused: bool | None = None) -> tuple[int, bool]:
-        """Updates the given flags and returns (desired_actors, paused)."""
+        """Updates the given flags and returns (desired_actors, paused).
+
+        Raises ConfigError when `desired_actors` is outside [0, max_actors] (nothing is changed then).
+        """
+        if desired_actors is not None and not 0 <= int(desired_actors) <= self.max_actors:
+            raise ConfigError(
+                f"desired_actors {desired_actors}: must be in [0, actors.max_actors={self.max_actors}]"
+            )
         with self._lock:
             if desired_actors is not None:
                 self.desired_actors = int(desired_actors)

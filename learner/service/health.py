@@ -7,6 +7,7 @@ from collections.abc import Iterator
 
 import grpc
 
+from learner.service.limits import StreamBudget
 from protos.physhsi.v1 import health_pb2, health_pb2_grpc
 
 SERVING = health_pb2.HealthCheckResponse.SERVING
@@ -17,7 +18,8 @@ SERVICE_UNKNOWN = health_pb2.HealthCheckResponse.SERVICE_UNKNOWN
 class HealthServicer(health_pb2_grpc.HealthServicer):
     """Per-service serving status; '' is the whole server."""
 
-    def __init__(self, services: tuple[str, ...] = ("",)) -> None:
+    def __init__(self, services: tuple[str, ...] = ("",), streams: StreamBudget | None = None) -> None:
+        self.streams = streams or StreamBudget(1 << 30)  # Watch is a long-lived stream like the others
         self._cond = threading.Condition()
         self._status: dict[str, int] = dict.fromkeys(("", *services), SERVING)
         self._closed = False
@@ -49,7 +51,15 @@ class HealthServicer(health_pb2_grpc.HealthServicer):
     def Watch(  # gRPC method name
         self, request: health_pb2.HealthCheckRequest, context: grpc.ServicerContext
     ) -> Iterator[health_pb2.HealthCheckResponse]:
-        """Yields the status of `request.service` now and after every change, until shutdown."""
+        """Yields the status of `request.service` now and after every change, until shutdown.
+
+        RESOURCE_EXHAUSTED when the stream budget is used up (Check always answers).
+        """
+        return self.streams.guard(context, lambda: self._watch(request, context))
+
+    def _watch(
+        self, request: health_pb2.HealthCheckRequest, context: grpc.ServicerContext
+    ) -> Iterator[health_pb2.HealthCheckResponse]:
         last = None
         while context.is_active():
             with self._cond:

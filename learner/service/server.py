@@ -14,6 +14,7 @@ from learner.service.auth import TokenInterceptor, check_bind
 from learner.service.control import ControlState, RedisControlMirror
 from learner.service.health import NOT_SERVING, HealthServicer
 from learner.service.ingest import IngestLimits, IngestPipeline
+from learner.service.limits import ConcurrencyLimits, StreamBudget
 from learner.service.servicer import LearnerServicer, ServicerSettings
 from learner.service.stats import StatusTracker, build_status
 from learner.service.status_http import StatusHTTPServer
@@ -49,7 +50,8 @@ class ServiceOptions:
     max_policy_lag: int = 4
     stale_after: float = 10.0
     desired_actors: int = 2
-    workers: int = 64
+    max_actors: int = 64  # bounds desired_actors and sizes the stream budget (limits.py)
+    workers: int = 16  # threads reserved for short calls, on top of the stream budget
     checkpoint_every: int = 0
     run_dir: str = ""  # '' = no version high-water mark (see version_mark.py)
 
@@ -73,6 +75,7 @@ class ServiceOptions:
             max_policy_lag=cfg.ppo.max_policy_lag,
             stale_after=cfg.actors.stale_after_seconds,
             desired_actors=cfg.actors.num_actors,
+            max_actors=cfg.actors.max_actors,
             workers=s.grpc_workers,
             checkpoint_every=cfg.learner.checkpoint_every_updates,
             run_dir=cfg.learner.run_dir,
@@ -102,7 +105,7 @@ class LearnerService:
             mirror = RedisControlMirror(client, o.redis_prefix)
             self.redis_sink = RedisWeightSink(client, o.redis_prefix)
             sinks.append(self.redis_sink)
-        self.control = ControlState(o.desired_actors, mirror)
+        self.control = ControlState(o.desired_actors, mirror, max_actors=o.max_actors)
         limits = IngestLimits(
             o.obs_dim, o.amp_dim, o.action_dim, o.max_policy_lag, 1 << 20, o.fragments_per_second
         )
@@ -113,9 +116,13 @@ class LearnerService:
             core, self.pipeline, MultiSink(sinks), self.tracker, self.control,
             checkpointer=checkpointer, checkpoint_every=o.checkpoint_every, maintenance=self._maintenance,
         )  # fmt: skip
-        self.health = HealthServicer((SERVICE_NAME,))
+        self.limits = ConcurrencyLimits.for_actors(o.max_actors, o.workers)
+        self.streams = StreamBudget(self.limits.max_streams)
+        self.health = HealthServicer((SERVICE_NAME,), self.streams)
         settings = ServicerSettings(o.max_unacked, o.obs_dim, o.amp_dim, o.action_dim)
-        self.servicer = LearnerServicer(settings, self.pipeline, self.control, self.hub, self.status)
+        self.servicer = LearnerServicer(
+            settings, self.pipeline, self.control, self.hub, self.status, self.streams
+        )
         self._grpc: grpc.Server | None = None
         self._http: StatusHTTPServer | None = None
         self.grpc_port = -1
@@ -134,7 +141,7 @@ class LearnerService:
 
     def status(self) -> dict[str, Any]:
         """Returns the status document (docs/status-schema.md)."""
-        return build_status(
+        doc = build_status(
             self.tracker,
             self.control,
             weight_version=self.hub.version,
@@ -143,6 +150,8 @@ class LearnerService:
             stale_after=self.options.stale_after,
             core_counters=core_counters(self.core),
         )
+        doc["streams"] = self.streams.describe()
+        return doc
 
     def healthy(self) -> tuple[bool, str]:
         """Returns (ok, detail): ok while the training loop runs."""
@@ -150,6 +159,11 @@ class LearnerService:
             return False, f"training loop failed: {type(self.loop.error).__name__}: {self.loop.error}"
         if not self.loop.alive:
             return False, "training loop not running"
+        if self.streams.saturated:  # still serving the actors it has, so not a failure, but say so
+            return True, (
+                f"serving; saturated: {self.streams.limit} of {self.streams.limit} long-lived streams open, "
+                f"new actors are refused (raise actors.max_actors, now {self.options.max_actors})"
+            )
         return True, "serving"
 
     @property
@@ -165,15 +179,18 @@ class LearnerService:
     def _build_grpc(self) -> grpc.Server:
         o = self.options
         interceptors = [TokenInterceptor(o.token)] if o.token else []
+        threads = self.limits.threads
         server = grpc.server(
-            futures.ThreadPoolExecutor(max_workers=o.workers, thread_name_prefix="grpc"),
+            futures.ThreadPoolExecutor(max_workers=threads, thread_name_prefix="grpc"),
             interceptors=interceptors,
             options=[
                 ("grpc.max_receive_message_length", o.max_message_bytes),
                 ("grpc.max_send_message_length", o.max_message_bytes),
                 ("grpc.so_reuseport", 0),  # a taken port must fail loudly, not be shared
             ],
-            maximum_concurrent_rpcs=o.workers,
+            # streams are capped by the budget, so short calls always find a thread; this ceiling only
+            # sheds a flood of short calls (at most one queued per reserved thread)
+            maximum_concurrent_rpcs=threads + self.limits.control_workers,
         )
         learner_pb2_grpc.add_LearnerServicer_to_server(self.servicer, server)
         health_pb2_grpc.add_HealthServicer_to_server(self.health, server)

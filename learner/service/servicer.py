@@ -16,8 +16,9 @@ import grpc
 from learner.service.codec import FRAGMENT_SCHEMA_VERSION
 from learner.service.control import ControlState
 from learner.service.ingest import IngestPipeline, RateLimited
+from learner.service.limits import StreamBudget
 from learner.service.weights import WeightHub
-from physhsi.errors import DataError
+from physhsi.errors import ConfigError, DataError
 from protos.physhsi.v1 import fragment_pb2, learner_pb2, learner_pb2_grpc
 
 
@@ -41,8 +42,10 @@ class LearnerServicer(learner_pb2_grpc.LearnerServicer):
         control: ControlState,
         hub: WeightHub,
         status: Callable[[], dict[str, Any]],
+        streams: StreamBudget | None = None,
     ) -> None:
         self.settings = settings
+        self.streams = streams or StreamBudget(1 << 30)
         self.pipeline = pipeline
         self.control = control
         self.hub = hub
@@ -51,7 +54,15 @@ class LearnerServicer(learner_pb2_grpc.LearnerServicer):
     def StreamFragments(  # gRPC method name
         self, request_iterator: Iterator[fragment_pb2.TrajectoryFragment], context: grpc.ServicerContext
     ) -> Iterator[learner_pb2.FragmentAck]:
-        """Yields one ack per fragment, in order; aborts the stream on a bad fragment or rate excess."""
+        """Yields one ack per fragment, in order; aborts the stream on a bad fragment or rate excess.
+
+        RESOURCE_EXHAUSTED also when the stream budget (`limits.StreamBudget`) is used up.
+        """
+        return self.streams.guard(context, lambda: self._fragments(request_iterator, context))
+
+    def _fragments(
+        self, request_iterator: Iterator[fragment_pb2.TrajectoryFragment], context: grpc.ServicerContext
+    ) -> Iterator[learner_pb2.FragmentAck]:
         for msg in request_iterator:
             try:
                 result = self.pipeline.submit(msg, context.is_active)
@@ -73,7 +84,15 @@ class LearnerServicer(learner_pb2_grpc.LearnerServicer):
     def SubscribeWeights(  # gRPC method name
         self, request: learner_pb2.WeightsRequest, context: grpc.ServicerContext
     ) -> Iterator[learner_pb2.WeightsUpdate]:
-        """Yields the newest weights each time their version exceeds what this subscriber already has."""
+        """Yields the newest weights each time their version exceeds what this subscriber already has.
+
+        RESOURCE_EXHAUSTED when the stream budget is used up.
+        """
+        return self.streams.guard(context, lambda: self._weights(request, context))
+
+    def _weights(
+        self, request: learner_pb2.WeightsRequest, context: grpc.ServicerContext
+    ) -> Iterator[learner_pb2.WeightsUpdate]:
         have = int(request.have_version)
         while context.is_active():
             msg = self.hub.wait_newer(have, timeout=0.5)
@@ -124,7 +143,10 @@ class LearnerServicer(learner_pb2_grpc.LearnerServicer):
         """Sets the desired actor count and/or the collection pause; returns the resulting values."""
         desired = request.desired_actors if request.HasField("desired_actors") else None
         paused = request.paused if request.HasField("paused") else None
-        d, p = self.control.set_control(desired, paused)
+        try:
+            d, p = self.control.set_control(desired, paused)
+        except ConfigError as exc:
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT, f"field 'desired_actors': {exc}")
         return learner_pb2.ControlReply(desired_actors=d, paused=p)
 
     def GetStatus(  # gRPC method name
