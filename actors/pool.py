@@ -4,6 +4,11 @@ Ray restarts a crashed actor process (bounded by `max_restarts`) and re-runs its
 (`max_task_retries=-1`), so an actor that was SIGKILLed comes back with a new incarnation id by itself.
 The pool only tracks which actors exist, starts/stops them to match the desired count, and reports actors
 whose restarts are exhausted.
+
+Scaling down never waits on an actor that has not started: asked for more actors than the cluster has
+CPUs, Ray leaves the rest pending, and a pending actor cannot run `stop`. Those are killed at once (which
+cancels their creation); started ones are asked to stop all together and share one deadline, so a scale
+down or shutdown takes at most `stop_timeout_s`, not that per actor.
 """
 
 from __future__ import annotations
@@ -15,11 +20,22 @@ from typing import Any
 log = logging.getLogger(__name__)
 
 
-@dataclass
+@dataclass(eq=False)  # slots compare by identity (handles and refs are not values)
 class _Slot:
     name: str
     handle: Any
     run_ref: Any
+    ready_ref: Any = None  # `__ray_ready__` call: resolves once the actor process is up
+
+
+def _resolved(refs: list[Any]) -> set[Any]:
+    """Returns the subset of `refs` that are done now (never blocks)."""
+    import ray
+
+    if not refs:
+        return set()
+    done, _ = ray.wait(refs, num_returns=len(refs), timeout=0)
+    return set(done)
 
 
 @dataclass
@@ -30,6 +46,7 @@ class ActorPool:
     actor_args: tuple[Any, ...]
     max_restarts: int = 3
     name_prefix: str = "actor"
+    stop_timeout_s: float = 10.0  # the longest a scale-down or stop_all waits for started actors to flush
     slots: list[_Slot] = field(default_factory=list)
     failed: list[str] = field(default_factory=list)
     _next_index: int = 0
@@ -38,12 +55,19 @@ class ActorPool:
         return len(self.slots)
 
     def scale_to(self, count: int) -> None:
-        """Starts or stops actors until `count` are running (newest stopped first)."""
+        """Starts or stops actors until `count` exist; not-yet-started ones go first, then the newest."""
         while len(self.slots) < count:
             self._start_one()
-        while len(self.slots) > count:
-            slot = self.slots.pop()
-            self._stop(slot)
+        excess = len(self.slots) - max(count, 0)
+        if excess <= 0:
+            return
+        started = _resolved([s.ready_ref for s in self.slots if s.ready_ref is not None])
+        order = sorted(
+            reversed(self.slots), key=lambda s: s.ready_ref in started
+        )  # stable: pending first, newest first within each group
+        doomed = order[:excess]
+        self.slots = [s for s in self.slots if s not in doomed]
+        self._stop_many(doomed, started)
 
     def _start_one(self) -> None:
         name = f"{self.name_prefix}-{self._next_index}"
@@ -51,7 +75,7 @@ class ActorPool:
         handle = self.actor_cls.options(
             max_restarts=self.max_restarts, max_task_retries=-1, max_concurrency=2
         ).remote(name, *self.actor_args)
-        self.slots.append(_Slot(name, handle, handle.run.remote()))
+        self.slots.append(_Slot(name, handle, handle.run.remote(), handle.__ray_ready__.remote()))
         log.info("started rollout actor %s", name)
 
     def poll(self) -> list[str]:
@@ -74,17 +98,28 @@ class ActorPool:
             ended.append(slot.name)
         return ended
 
-    def _stop(self, slot: _Slot, timeout_s: float = 10.0) -> None:
+    def _stop_many(self, slots: list[_Slot], started: set[Any] | None = None) -> None:
+        """Kills pending actors at once; asks started ones to flush and stop, waits once, then kills them."""
         import ray
 
-        try:
-            ray.get(slot.handle.stop.remote(), timeout=timeout_s)
-            ray.get(slot.run_ref, timeout=timeout_s)
-        except Exception as exc:  # the actor may already be gone; kill to be sure
-            log.warning("rollout actor %s did not stop cleanly (%s); killing it", slot.name, exc)
-        ray.kill(slot.handle, no_restart=True)
+        if started is None:
+            started = _resolved([s.ready_ref for s in slots if s.ready_ref is not None])
+        running = [s for s in slots if s.ready_ref in started]
+        for slot in slots:
+            if slot not in running:
+                log.info("rollout actor %s never started; cancelling it", slot.name)
+                ray.kill(slot.handle, no_restart=True)
+        for slot in running:
+            slot.handle.stop.remote()
+        refs = [s.run_ref for s in running]
+        done = set(ray.wait(refs, num_returns=len(refs), timeout=self.stop_timeout_s)[0]) if refs else set()
+        for slot in running:
+            if slot.run_ref not in done:
+                log.warning("rollout actor %s did not stop within %.0f s; killing it", slot.name,
+                            self.stop_timeout_s)  # fmt: skip
+            ray.kill(slot.handle, no_restart=True)
 
     def stop_all(self) -> None:
         """Asks every actor to flush its last fragment and stop, then kills the processes."""
-        while self.slots:
-            self._stop(self.slots.pop())
+        slots, self.slots = self.slots, []
+        self._stop_many(slots)
