@@ -74,7 +74,11 @@ def resolve(args: argparse.Namespace) -> Config:
         redis_url=args.redis_url if args.redis_url is not None else cfg.service.redis_url,
         token=resolve_token(None, cfg.service.token),  # $PHYSHSI_TOKEN, as `physhsi learner`/`actor` read it
     )
-    return dataclasses.replace(cfg, actors=actors, learner=learner, service=service)
+    resolved = dataclasses.replace(cfg, actors=actors, learner=learner, service=service)
+    from physhsi.config.loader import validate
+
+    validate(resolved, "physhsi train flags")  # --actors -2 or above actors.max_actors is refused here
+    return resolved
 
 
 def run(args: argparse.Namespace) -> int:
