@@ -45,6 +45,20 @@ class LearnerRejected(PhyshsiError):
         self.details = details
 
 
+def rpc_error_line(exc: grpc.RpcError, target: str) -> str:
+    """Returns one line describing a failed call to the learner at `target` (status code + details)."""
+    code = exc.code() if hasattr(exc, "code") else grpc.StatusCode.UNKNOWN
+    details = exc.details() if hasattr(exc, "details") else str(exc)
+    details = " ".join(str(details or "").split())  # gRPC details may span lines
+    if code == grpc.StatusCode.UNAUTHENTICATED:
+        hint = " (check --token / $PHYSHSI_TOKEN)"
+    elif code in (grpc.StatusCode.UNAVAILABLE, grpc.StatusCode.DEADLINE_EXCEEDED):
+        hint = " (is the learner running at that address?)"
+    else:
+        hint = ""
+    return f"learner {target}: {code.name}: {details}{hint}"
+
+
 def make_channel(target: str, max_message_bytes: int = 16 * 1024 * 1024) -> grpc.Channel:
     """Returns an insecure channel to `target` ('host:port') with matching message-size limits."""
     return grpc.insecure_channel(

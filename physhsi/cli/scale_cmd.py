@@ -19,9 +19,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Sends the control request and prints the resulting state; returns 0."""
-    from learner.service.client import LearnerClient
-    from physhsi.errors import ConfigError
+    """Sends the control request and prints the resulting state; returns 0.
+
+    A refused or failed call (wrong token, unreachable learner, count above actors.max_actors) raises
+    PhyshsiError, which the CLI prints as one line with exit status 2.
+    """
+    import grpc
+
+    from learner.service.client import LearnerClient, rpc_error_line
+    from physhsi.errors import ConfigError, PhyshsiError
 
     if args.actors is None and not args.pause and not args.unpause:
         raise ConfigError("nothing to change: give --actors K, --pause or --unpause")
@@ -31,6 +37,8 @@ def run(args: argparse.Namespace) -> int:
     client = LearnerClient(args.learner, args.token or os.environ.get("PHYSHSI_TOKEN", ""))
     try:
         reply = client.control(desired_actors=args.actors, paused=paused)
+    except grpc.RpcError as exc:
+        raise PhyshsiError(rpc_error_line(exc, args.learner)) from None
     finally:
         client.close()
     print(f"desired actors {reply.desired_actors}, paused {reply.paused}")
