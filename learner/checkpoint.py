@@ -1,4 +1,8 @@
-"""Atomic, exactly-resumable learner checkpoints loaded with `torch.load(weights_only=True)`.
+"""Atomic, resumable learner checkpoints loaded with `torch.load(weights_only=True)`.
+
+Resume is exact except for the AMP demo pool, which is not saved (it is the bulk of the file and is
+redrawn from the motion library on load, `Learner.load_state_dict`). `--resume` skips a torn newest file
+(`load_newest_learner`) and start/resume deletes temp files of writers that died (`remove_orphan_temps`).
 
 A checkpoint is one torch file: {'format', 'config_yaml' (the resolved config), 'learner' (Learner.state_dict)}.
 It is written to a temp file in the same folder, fsynced, renamed over the target and the folder fsynced,
@@ -12,6 +16,7 @@ full checkpoint can be resumed.
 
 from __future__ import annotations
 
+import logging
 import os
 import re
 from pathlib import Path
@@ -27,6 +32,8 @@ from physhsi.errors import ConfigError, DataError
 
 FORMAT = "physhsi-learner-checkpoint-v1"
 _NAME = re.compile(r"^ckpt_(\d{8})\.pt$")
+_TEMP = re.compile(r"^\.ckpt_\d{8}\.pt\.tmp-(\d+)$")  # `_write`'s temp name; the number is the writer's pid
+log = logging.getLogger(__name__)
 
 
 def save_checkpoint(learner: Learner, path: str | Path) -> Path:
@@ -77,13 +84,22 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     try:
         payload = torch.load(source, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises RuntimeError, EOFError, UnpicklingError... for torn files
-        raise DataError(f"{source}: corrupt or truncated checkpoint ({type(exc).__name__}: {exc})") from None
+        raise DataError(f"{source}: corrupt or truncated checkpoint ({_load_reason(exc)})") from None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise DataError(f"{source}: not a physhsi learner checkpoint (field 'format')")
     for key in ("config_yaml", "learner"):
         if key not in payload:
             raise DataError(f"{source}: checkpoint is missing field '{key}'")
     return payload
+
+
+def _load_reason(exc: Exception) -> str:
+    """Returns one short line for a torch.load failure (torch's own text spans lines of loading advice)."""
+    text = str(exc)
+    if "weights only" in text.lower() or "weights_only" in text:
+        return f"{type(exc).__name__}: holds objects other than tensors and plain values"
+    first = " ".join(text.splitlines()[0].split()) if text.strip() else "no details"
+    return f"{type(exc).__name__}: {first[:160]}"
 
 
 def checkpoint_config(payload: dict[str, Any], source: str | Path = "checkpoint") -> Config:
@@ -99,7 +115,12 @@ def load_learner(
     path: str | Path, demo_sampler: DemoSampler, device: str = "cpu", cfg: Config | None = None
 ) -> Learner:
     """Returns a Learner restored from the checkpoint at `path` (config from the file unless `cfg`)."""
-    payload = read_checkpoint(path)
+    return _learner_from(read_checkpoint(path), path, demo_sampler, device, cfg)
+
+
+def _learner_from(
+    payload: dict[str, Any], path: str | Path, demo_sampler: DemoSampler, device: str, cfg: Config | None
+) -> Learner:
     if payload["learner"].get("release"):
         raise DataError(f"{path}: a release checkpoint holds only the policy; resume needs a full one")
     config = cfg if cfg is not None else checkpoint_config(payload, path)
@@ -127,6 +148,62 @@ def list_checkpoints(run_dir: str | Path) -> list[Path]:
     if not folder.is_dir():
         return []
     return sorted(p for p in folder.iterdir() if _NAME.match(p.name))
+
+
+def remove_orphan_temps(run_dir: str | Path) -> list[Path]:
+    """Deletes checkpoint temp files left by writers that died mid-write; returns the deleted paths.
+
+    A temp file whose writer (the pid in its name) still runs is kept: it may be mid-write right now.
+    """
+    folder = Path(run_dir) / "checkpoints"
+    if not folder.is_dir():
+        return []
+    removed = []
+    for path in folder.iterdir():
+        match = _TEMP.match(path.name)
+        if match and not _pid_alive(int(match.group(1))):
+            path.unlink(missing_ok=True)
+            removed.append(path)
+    return removed
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return False  # this process is only starting: nothing of it is being written yet
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # exists, belongs to someone else
+    return True
+
+
+def load_newest_learner(
+    run_dir: str | Path, demo_sampler: DemoSampler, device: str = "cpu", cfg: Config | None = None
+) -> tuple[Learner, Path] | None:
+    """Returns (Learner, path) from the newest readable checkpoint in `run_dir`, None when there is none.
+
+    An unreadable newest file (torn by a crash or a full disk) is renamed to `<name>.corrupt` and the next
+    older one is tried; each fallback is logged as one warning line. A readable checkpoint that does not
+    fit `cfg` raises DataError as is (every checkpoint would fail alike; none is renamed). Raises
+    DataError when checkpoints exist but none is readable.
+    """
+    found = list_checkpoints(run_dir)
+    for i, path in enumerate(reversed(found)):
+        try:
+            payload = read_checkpoint(path)
+        except DataError as exc:
+            bad = path.with_name(path.name + ".corrupt")
+            path.replace(bad)
+            older = found[-i - 2].name if i + 1 < len(found) else None
+            log.warning("%s; renamed it to %s, %s", exc, bad.name,
+                        f"resuming from {older}" if older else "no older checkpoint left")  # fmt: skip
+            continue
+        return _learner_from(payload, path, demo_sampler, device, cfg), path
+    if found:
+        raise DataError(f"{Path(run_dir) / 'checkpoints'}: no readable checkpoint to resume from")
+    return None
 
 
 def prune_checkpoints(run_dir: str | Path, keep: int) -> list[Path]:

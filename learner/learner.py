@@ -18,9 +18,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from learner.amp import disc_accuracy, disc_bce_loss, gradient_penalty, squared_weights
+from learner.amp import disc_accuracy, disc_bce_loss, gradient_penalty, squared_weights, total_reward
 from learner.amp import style_reward as amp_style_reward
-from learner.amp import total_reward
 from learner.batch import Batch, amp_observations, build_batch, fragment_logp, observations
 from learner.ppo import bounds_loss, normalize_advantages, ppo_clip_loss, value_loss
 from learner.replay import SampleBuffer
@@ -156,9 +155,10 @@ class Learner:
         return amp_style_reward(logits, self.cfg.amp.disc_reward_scale).cpu().numpy()
 
     # ------------------------------------------------------------------ update
-    def _fetch_demos(self, n: int) -> torch.Tensor:
-        """Returns n demo rows [n, Da] from the injected sampler; raises DataError on a bad shape/value."""
-        rows = np.asarray(self._demo_sampler(n, self.rng), dtype=np.float32)
+    def _fetch_demos(self, n: int, rng: np.random.Generator | None = None) -> torch.Tensor:
+        """Returns n demo rows [n, Da] from the injected sampler (drawing from `rng`, default the learner's);
+        raises DataError on a bad shape/value."""
+        rows = np.asarray(self._demo_sampler(n, self.rng if rng is None else rng), dtype=np.float32)
         if rows.shape != (n, self.amp_dim):
             raise DataError(f"demo sampler: expected shape [{n}, {self.amp_dim}], got {list(rows.shape)}")
         if not np.all(np.isfinite(rows)):
@@ -302,7 +302,11 @@ class Learner:
         amp = self.cfg.amp
         out = {key: float(np.mean(values)) for key, values in stats.items()}
         reward = total_reward(
-            batch.task_rewards, batch.style_rewards, amp.task_reward_weight, amp.style_reward_weight, amp.alive_bonus
+            batch.task_rewards,
+            batch.style_rewards,
+            amp.task_reward_weight,
+            amp.style_reward_weight,
+            amp.alive_bonus,
         )
         out.update(
             learning_rate=self.learning_rate,
@@ -344,17 +348,27 @@ class Learner:
         return out
 
     # ------------------------------------------------------------------ state
+    def _rebuild_demos(self, version: int) -> None:
+        """Refills the demo pool with fresh sampler rows, drawn from an RNG of its own.
+
+        The learner RNG is untouched, so every later draw (minibatches, replay, demo top-ups) is the same
+        as in the run that wrote the checkpoint; only the pool's rows are new draws from the same motions.
+        """
+        rng = np.random.default_rng(derive_seed(self.cfg.learner.seed, "demo-rebuild", version))
+        self.demos = SampleBuffer(self.cfg.amp.demo_buffer_size, self.amp_dim, 1.0, self.device)
+        self.demos.store(self._fetch_demos(self.cfg.amp.demo_buffer_size, rng), rng)
+
     def state_dict(self) -> dict[str, Any]:
         """Returns everything needed to resume exactly, as tensors and plain Python types only.
 
-        Queued (untrained) fragments are not included: a resumed learner starts with an empty queue.
-        """
+        Not included: queued fragments (a resumed learner starts with an empty queue) and the demo pool
+        (180 MB at the default size), which `load_state_dict` redraws from the demo sampler."""
         return {
             "dims": {"obs": self.obs_dim, "amp": self.amp_dim, "action": self.action_dim},
             "nets": self.nets.state_dict(),
             "optimizer": self.optimizer.state_dict(),
             "replay": self.replay.state_dict(),
-            "demos": self.demos.state_dict(),
+            "demo_rows": len(self.demos),  # 0 = the pool was never filled (no update yet)
             "numpy_rng": json.dumps(self.rng.bit_generator.state),
             "torch_rng": torch.get_rng_state(),
             "version": self.version,
@@ -373,7 +387,12 @@ class Learner:
         except (RuntimeError, ValueError, KeyError) as exc:
             raise DataError(f"learner state: network/optimizer tensors do not fit: {exc}") from None
         self.replay.load_state_dict(state["replay"])
-        self.demos.load_state_dict(state["demos"])
+        if "demos" in state:  # written before the demo pool was left out of checkpoints
+            self.demos.load_state_dict(state["demos"])
+        elif (
+            int(state.get("demo_rows", 0)) > 0
+        ):  # an unfilled pool fills on the next update, as it would have
+            self._rebuild_demos(int(state["version"]))
         self.rng.bit_generator.state = json.loads(state["numpy_rng"])
         torch.set_rng_state(state["torch_rng"])
         self.version = int(state["version"])

@@ -65,7 +65,7 @@ def checkpointer_for(run_dir: str | Path, keep: int) -> Checkpointer:
 
 def learner_core(cfg: Config, obs_dim: int, amp_dim: int, resume: bool) -> tuple[Any, Checkpointer]:
     """Returns (Learner, checkpointer); with `resume` the newest checkpoint in cfg.learner.run_dir is loaded."""
-    from learner.checkpoint import list_checkpoints, load_learner
+    from learner.checkpoint import load_newest_learner, remove_orphan_temps
     from learner.learner import Learner
 
     make_sampler = _env_hook("demo_sampler")
@@ -76,9 +76,10 @@ def learner_core(cfg: Config, obs_dim: int, amp_dim: int, resume: bool) -> tuple
         )
     sampler = make_sampler(cfg)
     run_dir = cfg.learner.run_dir
-    existing = list_checkpoints(run_dir) if resume else []
-    if existing:
-        core = load_learner(existing[-1], sampler, cfg.learner.device, cfg)
+    remove_orphan_temps(run_dir)  # a crash mid-write leaves one; nothing else ever deletes it
+    loaded = load_newest_learner(run_dir, sampler, cfg.learner.device, cfg) if resume else None
+    if loaded is not None:
+        core = loaded[0]
         # Continue above every version published before the restart (keeps versions monotonic).
         core.version = max(core.version, read_mark(run_dir) + 1)
     else:

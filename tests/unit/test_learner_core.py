@@ -167,14 +167,19 @@ def test_bad_fragment_and_bad_demo_sampler_raise_data_error() -> None:
         broken.update()
 
 
+def constant_demos(n: int, rng: np.random.Generator) -> np.ndarray:
+    """Every row the same: a redrawn demo pool equals the saved one, so resume can be compared bitwise."""
+    return np.tile(np.linspace(0.5, 1.5, AMP, dtype=np.float32), (n, 1))
+
+
 def test_resume_from_checkpoint_is_exact(tmp_path: Path) -> None:
     torch.manual_seed(123)
-    reference = new_learner()
+    reference = Learner(tiny_config(), OBS, AMP, constant_demos, action_dim=ACT)
     train(reference, 3)
     path = save_checkpoint(reference, checkpoint_path(tmp_path, 3))
     expected = train(reference, 2, seq0=100)
 
-    resumed = load_learner(path, demo_sampler)
+    resumed = load_learner(path, constant_demos)
     assert resumed.version == 3 and resumed.counters == read_checkpoint(path)["learner"]["counters"]
     got = train(resumed, 2, seq0=100)
     assert got == expected  # every metric, bitwise
@@ -186,6 +191,24 @@ def test_resume_from_checkpoint_is_exact(tmp_path: Path) -> None:
     assert resumed.cfg == reference.cfg
 
 
+def test_checkpoint_leaves_out_the_demo_pool_and_resume_redraws_it(tmp_path: Path) -> None:
+    learner = new_learner(tiny_config())
+    train(learner, 1)
+    assert len(learner.demos) == learner.cfg.amp.demo_buffer_size
+    path = save_checkpoint(learner, checkpoint_path(tmp_path, 1))
+    state = read_checkpoint(path)["learner"]
+    assert "demos" not in state  # 200k rows (180 MB) at the default size; rebuilt from the sampler
+    resumed = load_learner(path, demo_sampler)
+    assert len(resumed.demos) == learner.cfg.amp.demo_buffer_size
+    assert torch.isfinite(resumed.demos.data).all() and float(resumed.demos.data.std()) > 0
+    assert resumed.rng.bit_generator.state == learner.rng.bit_generator.state  # the redraw used its own RNG
+    train(resumed, 1, seq0=10)  # and training goes on
+    state["demos"] = learner.demos.state_dict()  # a checkpoint written before this change still loads
+    older = new_learner()
+    older.load_state_dict(state)
+    assert torch.equal(older.demos.data, learner.demos.data)
+
+
 def test_truncated_or_foreign_checkpoint_raises_data_error(tmp_path: Path) -> None:
     learner = new_learner()
     train(learner, 1)
@@ -194,8 +217,14 @@ def test_truncated_or_foreign_checkpoint_raises_data_error(tmp_path: Path) -> No
     data = path.read_bytes()
     torn = tmp_path / "torn.pt"
     torn.write_bytes(data[: len(data) // 2])
-    with pytest.raises(DataError, match=r"torn\.pt"):
+    with pytest.raises(DataError, match=r"torn\.pt") as torn_err:
         load_learner(torn, demo_sampler)
+    assert "\n" not in str(torn_err.value)
+    pickled = tmp_path / "pickled.pt"
+    torch.save({"obj": Path("x")}, pickled)  # a weights-only load refuses this, with paragraphs of advice
+    with pytest.raises(DataError, match=r"pickled\.pt: corrupt") as pickled_err:
+        read_checkpoint(pickled)
+    assert "\n" not in str(pickled_err.value) and "weights_only" not in str(pickled_err.value)
     foreign = tmp_path / "foreign.pt"
     torch.save({"weights": torch.zeros(2)}, foreign)
     with pytest.raises(DataError, match=r"foreign\.pt.*format"):
@@ -243,3 +272,36 @@ def test_update_reports_episode_length_fall_rate_and_explained_variance() -> Non
     assert math.isfinite(metrics["explained_variance"]) and metrics["explained_variance"] <= 1.0
     later = train(learner, 1, seq0=2)[0]  # fragments of an older actor (no lengths/falls)
     assert "fall_rate" not in later and "episode_length" not in later and "explained_variance" in later
+
+
+def test_resume_falls_back_past_a_torn_newest_checkpoint(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    import os
+
+    from learner.checkpoint import load_newest_learner, remove_orphan_temps
+
+    learner = new_learner()
+    train(learner, 1)
+    good = save_checkpoint(learner, checkpoint_path(tmp_path, 1))
+    train(learner, 1, seq0=10)
+    newest = save_checkpoint(learner, checkpoint_path(tmp_path, 2))
+    newest.write_bytes(newest.read_bytes()[:1000])  # a crash / full disk mid-write, outside `_write`
+    with caplog.at_level("WARNING"):
+        loaded = load_newest_learner(tmp_path, demo_sampler)
+    assert loaded is not None and loaded[1] == good and loaded[0].version == 1
+    warning = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert len(warning) == 1 and "\n" not in warning[0]
+    assert "ckpt_00000002.pt" in warning[0] and "resuming from ckpt_00000001.pt" in warning[0]
+    assert list_checkpoints(tmp_path) == [good]  # the torn one is set aside (.corrupt), not retried
+    assert (tmp_path / "checkpoints" / "ckpt_00000002.pt.corrupt").exists()
+    good.write_bytes(b"junk")
+    with pytest.raises(DataError, match="no readable checkpoint"):
+        load_newest_learner(tmp_path, demo_sampler)
+    folder = tmp_path / "checkpoints"
+    dead = folder / ".ckpt_00000003.pt.tmp-999999999"  # no such pid: its writer died mid-write
+    live = folder / f".ckpt_00000004.pt.tmp-{os.getppid()}"  # a running writer's file is left alone
+    dead.write_bytes(b"x")
+    live.write_bytes(b"x")
+    assert remove_orphan_temps(tmp_path) == [dead]
+    assert not dead.exists() and live.exists()
