@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import os
 import signal
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -63,27 +65,64 @@ def resume_config(run_dir: str | Path, overrides: list[str]) -> Config:
     return dataclasses.replace(cfg, learner=dataclasses.replace(cfg.learner, run_dir=str(run_dir)))
 
 
-def _metrics_row(status: dict[str, Any], wall_s: float, alive: int) -> dict[str, Any]:
+@dataclass(frozen=True)
+class RunOffset:
+    """What the run had done before this process: added to this process's counts so a resumed run's
+    metrics.csv continues (seconds, updates, transitions) instead of restarting at 0."""
+
+    wall_s: float = 0.0
+    updates: int = 0
+    samples_received: int = 0
+    samples_trained: int = 0
+
+    @classmethod
+    def from_row(cls, row: dict[str, float] | None) -> RunOffset:
+        """Returns the offset continuing after metrics row `row` (None or empty cells count 0)."""
+        if not row:
+            return cls()
+
+        def get(key: str) -> float:
+            value = row.get(key, math.nan)
+            return 0.0 if math.isnan(value) else value
+
+        return cls(
+            get("wall_s"), int(get("updates")), int(get("samples_received")), int(get("samples_trained"))
+        )
+
+
+def fresh_actors(status: dict[str, Any], within_s: float) -> int:
+    """Returns how many registered actors were heard from (heartbeat or fragment) within `within_s` s.
+
+    Counting pool handles instead reported a crashed actor as alive for the whole of its restart.
+    """
+    return sum(1 for a in status.get("actors") or [] if float(a.get("last_seen_age_s", math.inf)) <= within_s)
+
+
+def _metrics_row(
+    status: dict[str, Any], wall_s: float, fresh_within_s: float = 6.0, offset: RunOffset | None = None
+) -> dict[str, Any]:
     """Returns one metrics.csv row (columns in `physhsi.run.metrics_log.DEFAULT_COLUMNS`) from a status doc.
 
-    Sections or fields an older learner's status lacks come out as None (empty cells).
+    `actors_alive` counts actors heard from within `fresh_within_s` s; `offset` continues a resumed run's
+    wall time, updates and sample counts. Fields an older learner's status lacks come out as None.
     """
     samples, disc = status["samples"], status["discriminator"]
     episodes, ppo = status.get("episodes") or {}, status.get("ppo") or {}
+    off = offset or RunOffset()
     return {
-        "wall_s": round(wall_s, 2),
-        "samples_received": samples["received"],
-        "samples_trained": samples["trained"],
+        "wall_s": round(off.wall_s + wall_s, 2),
+        "samples_received": off.samples_received + samples["received"],
+        "samples_trained": off.samples_trained + samples["trained"],
         "samples_per_s": samples["per_second_10s"],
         "version": status["weight_version"],
-        "updates": status["updates"],
+        "updates": off.updates + status["updates"],
         "task_reward": status["rewards"]["task_mean"],
         "style_reward": status["rewards"]["style_mean"],
         "disc_acc_demo": disc["demo_accuracy"],
         "disc_acc_agent": disc["agent_accuracy"],
         "episode_return": episodes.get("return_mean"),
         "success_rate": episodes.get("success_rate"),
-        "actors_alive": alive,
+        "actors_alive": fresh_actors(status, fresh_within_s) if "actors" in status else None,
         "eval_success": status.get("eval", {}).get("success_rate"),
         "episode_length": episodes.get("episode_length"),
         "episode_length_s": episodes.get("episode_length_s"),
@@ -243,7 +282,11 @@ def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) 
         if opts.eval_every_s and isinstance(learner, LocalLearner):
             report = learner.service.tracker.eval_result
             evaluator = PeriodicEval(cfg, opts.eval_every_s, opts.eval_trials, report).start()
-        _supervise(learner, pool, metrics, opts, stop)
+        offset = RunOffset.from_row(metrics.last_row()) if opts.resume else RunOffset()
+        fresh_s = min(3 * cfg.actors.heartbeat_seconds, cfg.actors.stale_after_seconds)
+        _supervise(
+            learner, pool, metrics, opts, stop, lambda st, wall: _metrics_row(st, wall, fresh_s, offset)
+        )
         status = learner.status()
     finally:
         if evaluator is not None:
@@ -275,8 +318,11 @@ def _newest_checkpoint(run_dir: Path) -> str | None:
     return str(found[-1]) if found else None
 
 
+RowFn = Callable[[dict[str, Any], float], dict[str, Any]]  # (status, seconds in this process) -> csv row
+
+
 def _supervise(
-    learner: Any, pool: Any, metrics: MetricsLog, opts: TrainOptions, stop: threading.Event
+    learner: Any, pool: Any, metrics: MetricsLog, opts: TrainOptions, stop: threading.Event, make_row: RowFn
 ) -> None:
     """Keeps the actor count at the desired value and reports progress until a stop condition holds."""
     t0 = time.monotonic()
@@ -288,7 +334,7 @@ def _supervise(
         pool.scale_to(desired)
         wall = time.monotonic() - t0
         if wall >= next_report:
-            row = _metrics_row(status, wall, len(pool))
+            row = make_row(status, wall)
             metrics.append(row)
             print(progress_line(row, desired), flush=True)
             next_report = wall + opts.progress_every_s
@@ -300,4 +346,4 @@ def _supervise(
         if opts.max_updates is not None and status["updates"] >= opts.max_updates:
             break
         stop.wait(1.0)
-    metrics.append(_metrics_row(learner.status(), time.monotonic() - t0, len(pool)))
+    metrics.append(make_row(learner.status(), time.monotonic() - t0))

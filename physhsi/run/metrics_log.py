@@ -68,6 +68,25 @@ class MetricsLog:
         with self.path.open("a", newline="") as fh:
             csv.writer(fh).writerow(cells)
 
+    def last_row(self) -> dict[str, float] | None:
+        """Returns the last data row as column -> value (NaN for empty or non-numeric cells), None if none."""
+        last = None
+        with self.path.open(newline="") as fh:
+            reader = csv.reader(fh)
+            next(reader, None)
+            for last in reader:  # noqa: B007 - only the last row is wanted
+                pass
+        if not last:
+            return None
+        return {name: _number(cell) for name, cell in zip(self.columns, last, strict=False)}
+
+
+def _number(cell: str) -> float:
+    try:
+        return float(cell) if cell else math.nan
+    except ValueError:
+        return math.nan
+
 
 def read_metrics(run_dir: str | Path) -> dict[str, list[float]]:
     """Returns column -> values (NaN for empty cells) from `run_dir/metrics.csv`; DataError if unreadable."""

@@ -112,7 +112,7 @@ def test_driver_rows_fill_the_new_columns_and_the_plot_draws_them(tmp_path: Path
 
     log = MetricsLog(tmp_path)
     for i in range(12):
-        log.append(_metrics_row(_status_doc(i), float(i), 2))
+        log.append(_metrics_row(_status_doc(i), float(i)))
     data = read_metrics(tmp_path)
     for name in NEW_COLUMNS:
         assert name in data and not any(math.isnan(v) for v in data[name]), name
@@ -139,7 +139,33 @@ def test_plot_of_an_old_csv_without_the_new_columns(tmp_path: Path) -> None:
     for i in range(10):
         doc = _status_doc(i)
         doc.pop("ppo")  # and by an older learner without the section
-        log.append(_metrics_row(doc, float(i), 1))
+        log.append(_metrics_row(doc, float(i)))
     assert set(read_metrics(tmp_path)) == set(old_columns)
     img = np.asarray(Image.open(plot_run(tmp_path, tmp_path / "old.png")).convert("RGB"))
     assert img.shape[0] > 600 and _panel_pixels(img) > 200
+
+
+def test_actors_alive_counts_actors_heard_from_recently() -> None:
+    from learner.driver import _metrics_row
+
+    doc = _status_doc(1)
+    doc["actors"] = [{"id": "a0", "last_seen_age_s": 0.5}, {"id": "a1", "last_seen_age_s": 7.0},
+                     {"id": "a2", "last_seen_age_s": 1.9}]  # fmt: skip
+    assert _metrics_row(doc, 1.0, fresh_within_s=6.0)["actors_alive"] == 2  # a1 is restarting
+    assert _metrics_row(doc, 1.0, fresh_within_s=1.0)["actors_alive"] == 1
+
+
+def test_a_resumed_run_continues_wall_time_updates_and_samples(tmp_path: Path) -> None:
+    from learner.driver import RunOffset, _metrics_row
+
+    log = MetricsLog(tmp_path)
+    for i in range(1, 4):  # the first process: 3 rows, then it stops
+        log.append(_metrics_row(_status_doc(i), 10.0 * i))
+    offset = RunOffset.from_row(MetricsLog(tmp_path).last_row())  # the resumed process reads the file
+    assert offset == RunOffset(wall_s=30.0, updates=3, samples_received=3600, samples_trained=3000)
+    resumed = MetricsLog(tmp_path)
+    resumed.append(_metrics_row(_status_doc(2), 5.0, offset=offset))  # its own counters restart at 0
+    data = read_metrics(tmp_path)
+    assert data["wall_s"] == [10.0, 20.0, 30.0, 35.0]
+    assert data["updates"] == [1.0, 2.0, 3.0, 5.0] and data["samples_trained"][-1] == 5000.0
+    assert RunOffset.from_row(None) == RunOffset()
