@@ -257,12 +257,15 @@ def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) 
     from actors.ray_actor import RolloutActor
     from actors.worker import WorkerOptions
     from learner.service.auth import check_bind
+    from learner.service.weights_redis import redis_client
     from physhsi.envs import get_task
 
     # Refusals come before any side effect: no run dir files, no Ray, no threads.
     get_task(cfg.task.name)  # an unknown task fails here, before Ray and the service start
     if not opts.learner:
         check_bind(cfg.service.bind, cfg.service.token)
+        if cfg.service.redis_url:
+            redis_client(cfg.service.redis_url)  # refuses a saved (password-redacted) URL; connects lazily
     stop = stop or threading.Event()
     _install_signals(stop)
     run_dir = Path(cfg.learner.run_dir)

@@ -20,12 +20,22 @@ import redis
 from learner.service.codec import decode_weights_bytes, encode_weights
 from learner.service.control import REDIS_ERRORS
 from learner.service.weights import WeightsSnapshot
+from physhsi.config.loader import is_redacted
+from physhsi.errors import ConfigError
 
 log = logging.getLogger(__name__)
 
 
 def redis_client(url: str, timeout: float = 2.0) -> redis.Redis:
-    """Returns a client for `url` with bounded socket timeouts (outages fail fast instead of hanging)."""
+    """Returns a client for `url` with bounded socket timeouts (outages fail fast instead of hanging).
+
+    Raises ConfigError for a URL whose password was redacted when a config was saved (`redact_url`).
+    """
+    if is_redacted(url):
+        raise ConfigError(
+            "service.redis_url: its password was redacted when the config was saved; "
+            "pass the real URL (physhsi train/learner --redis-url)"
+        )
     return redis.Redis.from_url(url, socket_timeout=timeout, socket_connect_timeout=timeout)
 
 

@@ -10,6 +10,7 @@ import dataclasses
 import re
 import types
 import typing
+import urllib.parse
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
@@ -183,9 +184,42 @@ def dump_config(cfg: Config) -> str:
     return yaml.safe_dump(to_dict(cfg), sort_keys=False, default_flow_style=False)
 
 
+REDACTED = "REDACTED"  # stands in for a password in a saved URL
+_SECRET_QUERY_KEYS = {"password", "passwd", "pass"}
+
+
+def redact_url(url: str) -> str:
+    """Returns `url` with the password of its user-info and any `password=` query value replaced by REDACTED.
+
+    The host, port, user name, database and other query values stay, so the saved config still says where
+    the run's Redis was.
+    """
+    parts = urllib.parse.urlsplit(url)
+    netloc = parts.netloc
+    if parts.password is not None:
+        userinfo, host = netloc.rsplit("@", 1)
+        netloc = f"{userinfo.split(':', 1)[0]}:{REDACTED}@{host}"
+    query = urllib.parse.parse_qsl(parts.query, keep_blank_values=True)
+    if any(k.lower() in _SECRET_QUERY_KEYS for k, _ in query):
+        query = [(k, REDACTED if k.lower() in _SECRET_QUERY_KEYS else v) for k, v in query]
+        return urllib.parse.urlunsplit(parts._replace(netloc=netloc, query=urllib.parse.urlencode(query)))
+    return urllib.parse.urlunsplit(parts._replace(netloc=netloc))
+
+
+def is_redacted(url: str) -> bool:
+    """Returns True when `url` carries a password that `redact_url` replaced."""
+    parts = urllib.parse.urlsplit(url)
+    query = urllib.parse.parse_qsl(parts.query, keep_blank_values=True)
+    return parts.password == REDACTED or any(
+        k.lower() in _SECRET_QUERY_KEYS and v == REDACTED for k, v in query
+    )
+
+
 def without_secrets(cfg: Config) -> Config:
-    """Returns `cfg` with the shared service token blanked (it comes from $PHYSHSI_TOKEN, never from files)."""
-    return dataclasses.replace(cfg, service=dataclasses.replace(cfg.service, token=""))
+    """Returns `cfg` fit to write into a file: the shared token blanked (it comes from $PHYSHSI_TOKEN) and
+    the Redis password redacted (a resumed run gets the real URL from --redis-url)."""
+    service = dataclasses.replace(cfg.service, token="", redis_url=redact_url(cfg.service.redis_url))
+    return dataclasses.replace(cfg, service=service)
 
 
 def save_config(cfg: Config, path: str | Path) -> Path:

@@ -159,3 +159,23 @@ def test_value_invariants_name_the_file(tmp_path: Path) -> None:
     path = _write(tmp_path, "ppo:\n  epochs: 0\n")
     with pytest.raises(ConfigError, match=rf"{path}: ppo\.epochs = 0"):
         load_config(path)
+
+
+@pytest.mark.parametrize(
+    ("url", "saved"),
+    [
+        ("redis://:hunter2@redis.example:6380/1", "redis://:REDACTED@redis.example:6380/1"),
+        ("redis://app:hunter2@[::1]:6379/0", "redis://app:REDACTED@[::1]:6379/0"),
+        ("rediss://redis.example/0?password=hunter2&db=1", "rediss://redis.example/0?password=REDACTED&db=1"),
+        ("redis://127.0.0.1:6379/0", "redis://127.0.0.1:6379/0"),
+    ],
+)
+def test_saved_config_redacts_the_redis_password(tmp_path: Path, url: str, saved: str) -> None:
+    from learner.service.weights_redis import redis_client
+
+    cfg = load_config(overrides=[f"service.redis_url={url}"])
+    text = save_config(cfg, tmp_path / "config.yaml").read_text()
+    assert "hunter2" not in text and load_config(tmp_path / "config.yaml").service.redis_url == saved
+    if saved != url:  # a resumed run must get the real URL; the placeholder is refused in one line
+        with pytest.raises(ConfigError, match=r"service\.redis_url: its password was redacted"):
+            redis_client(saved)

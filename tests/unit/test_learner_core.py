@@ -252,10 +252,10 @@ def test_checkpoint_never_stores_the_shared_token(tmp_path: Path) -> None:
     from learner.checkpoint import save_checkpoint
 
     base = tiny_config()
-    cfg = dataclasses.replace(base, service=dataclasses.replace(base.service, token="s3cret"))
-    path = save_checkpoint(new_learner(cfg), tmp_path / "c.pt")
+    service = dataclasses.replace(base.service, token="s3cret", redis_url="redis://:pw-s3cret@r:6379/0")
+    path = save_checkpoint(new_learner(dataclasses.replace(base, service=service)), tmp_path / "c.pt")
     payload = torch.load(path, weights_only=True)
-    assert "s3cret" not in payload["config_yaml"]
+    assert "s3cret" not in payload["config_yaml"] and "redis://:REDACTED@r:6379/0" in payload["config_yaml"]
     assert b"s3cret" not in path.read_bytes()
 
 

@@ -15,6 +15,7 @@ from physhsi.cli.main import main
         (["--set", "service.bind=0.0.0.0"], "service.bind: refusing to bind non-loopback address"),
         (["--actors", "-2"], "actors.num_actors = -2"),
         (["--actors", "65"], "actors.num_actors = 65 must be <= actors.max_actors = 64"),
+        (["--redis-url", "redis://:REDACTED@r:6379/0"], "service.redis_url: its password was redacted"),
     ],
 )
 def test_train_refuses_before_side_effects(
