@@ -112,6 +112,8 @@ def test_fifo_buffer_overwrites_oldest_and_round_trips() -> None:
     assert torch.equal(buf.data, other.data)
     with pytest.raises(DataError):
         SampleBuffer(capacity=4, dim=3, keep_prob=1.0).load_state_dict(buf.state_dict())
+
+
 def test_alive_bonus_makes_falling_cost_return() -> None:
     """A lean-and-fall episode that out-earns standing on style alone (0.6/step for 89 steps vs 0.24 for
     300, issue 12's measurement) loses once an alive bonus of 0.25 is paid per step."""
