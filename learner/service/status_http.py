@@ -10,7 +10,11 @@ opened with (`/?token=...`) as an Authorization header.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
+import socket
+import sys
 import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -24,6 +28,7 @@ from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily, Metri
 from learner.service.auth import token_matches
 from physhsi.errors import PhyshsiError
 
+log = logging.getLogger(__name__)
 StatusFn = Callable[[], dict[str, Any]]
 HealthFn = Callable[[], tuple[bool, str]]
 HistoryFn = Callable[[], list[dict[str, Any]]]
@@ -121,10 +126,30 @@ class _StatusCollector:
         yield from status_metrics(self._status())
 
 
+# A client that goes away mid-request or mid-response is routine (a closed browser tab, a probe timing
+# out), not a server error worth a traceback.
+_DISCONNECTS = (ConnectionError, TimeoutError)
+
+
+class _QuietHTTPServer(ThreadingHTTPServer):
+    daemon_threads = True
+
+    def handle_error(self, request: Any, client_address: Any) -> None:
+        """Logs a client disconnect as one debug line; anything else keeps the default traceback."""
+        exc = sys.exc_info()[1]
+        if isinstance(exc, _DISCONNECTS):
+            log.debug("status client %s went away: %s", client_address, exc)
+            return
+        super().handle_error(request, client_address)
+
+
 class StatusHTTPServer:
     """Serves the routes on (host, port) in a background thread; port 0 picks a free port.
 
     `history` returns the GET /history points (oldest first); without it /history is an empty list.
+    `request_timeout_s` bounds each connection: a client that has not sent its whole request and read the
+    answer within that many seconds is disconnected (idle and slowloris connections would otherwise hold
+    a thread each, forever).
     """
 
     def __init__(
@@ -135,13 +160,13 @@ class StatusHTTPServer:
         health: HealthFn,
         token: str = "",
         history: HistoryFn | None = None,
+        request_timeout_s: float = 10.0,
     ) -> None:
         registry = CollectorRegistry(auto_describe=False)
         registry.register(_StatusCollector(status))  # type: ignore[arg-type]
         routes = _Routes(status, health, history or list, registry, dashboard_html())
-        handler = _make_handler(routes, token)
-        self._httpd = ThreadingHTTPServer((host, port), handler)
-        self._httpd.daemon_threads = True
+        handler = _make_handler(routes, token, request_timeout_s)
+        self._httpd = _QuietHTTPServer((host, port), handler)
         self._thread = threading.Thread(target=self._httpd.serve_forever, name="status-http", daemon=True)
 
     @property
@@ -172,8 +197,27 @@ class _Routes:
     page: bytes
 
 
-def _make_handler(routes: _Routes, token: str) -> type[BaseHTTPRequestHandler]:
+def _make_handler(routes: _Routes, token: str, timeout_s: float) -> type[BaseHTTPRequestHandler]:
     class Handler(BaseHTTPRequestHandler):
+        timeout = timeout_s  # per socket read/write (StreamRequestHandler.setup applies it)
+
+        def setup(self) -> None:
+            super().setup()
+            # The socket timeout alone does not stop a client that trickles one byte per read; this
+            # deadline covers the whole connection.
+            self._deadline = threading.Timer(timeout_s, self._expire)
+            self._deadline.daemon = True
+            self._deadline.start()
+
+        def _expire(self) -> None:
+            with contextlib.suppress(OSError):  # already closed
+                self.connection.shutdown(socket.SHUT_RDWR)  # the blocked read returns EOF at once
+
+        def finish(self) -> None:
+            self._deadline.cancel()
+            with contextlib.suppress(*_DISCONNECTS):  # flushing to a client that left
+                super().finish()
+
         def log_message(self, format: str, *args: Any) -> None:  # keep stderr quiet
             return
 
