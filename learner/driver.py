@@ -148,18 +148,25 @@ def progress_line(row: dict[str, Any], desired: int) -> str:
     )
 
 
-def _start_ray(address: str | None, num_actors: int) -> bool:
-    """Connects to `address` or starts a local Ray; returns True if this call started it."""
+def _start_ray(address: str | None, num_actors: int) -> tuple[bool, Any]:
+    """Connects to `address` or starts a local Ray; returns (started by this call, reaper process or None).
+
+    A local Ray gets a reaper (`physhsi.run.reaper`): Ray leaves its dashboard and runtime-env agents
+    running when the driver is SIGKILLed, even with include_dashboard=False.
+    """
     import ray
 
+    from physhsi.run.reaper import spawn_reaper
+
     if ray.is_initialized():
-        return False
+        return False, None
     if address:
         ray.init(address=address, log_to_driver=False)
-    else:
-        # Logical CPUs bound how many 1-CPU actors `physhsi scale` can add on this machine.
-        ray.init(num_cpus=max(os.cpu_count() or 1, num_actors), include_dashboard=False, log_to_driver=False)
-    return True
+        return True, None
+    reaper = spawn_reaper()
+    # Logical CPUs bound how many 1-CPU actors `physhsi scale` can add on this machine.
+    ray.init(num_cpus=max(os.cpu_count() or 1, num_actors), include_dashboard=False, log_to_driver=False)
+    return True, reaper
 
 
 class RemoteLearner:
@@ -251,27 +258,33 @@ def _start_learner(cfg: Config, opts: TrainOptions, run_dir: Path) -> LocalLearn
     return learner
 
 
-def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) -> TrainResult:
-    """Runs training until `stop`, the duration or `max_updates`; returns the run's result."""
-    from actors.pool import ActorPool
-    from actors.ray_actor import RolloutActor
-    from actors.worker import WorkerOptions
+def _preflight(cfg: Config, opts: TrainOptions) -> None:
+    """Raises the refusals a run can know up front, before any side effect (run-dir files, Ray, threads)."""
     from learner.service.auth import check_bind
     from learner.service.weights_redis import redis_client
     from physhsi.envs import get_task
 
-    # Refusals come before any side effect: no run dir files, no Ray, no threads.
     get_task(cfg.task.name)  # an unknown task fails here, before Ray and the service start
     if not opts.learner:
         check_bind(cfg.service.bind, cfg.service.token)
         if cfg.service.redis_url:
             redis_client(cfg.service.redis_url)  # refuses a saved (password-redacted) URL; connects lazily
+
+
+def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) -> TrainResult:
+    """Runs training until `stop`, the duration or `max_updates`; returns the run's result."""
+    from actors.pool import ActorPool
+    from actors.ray_actor import RolloutActor
+    from actors.worker import WorkerOptions
+    from physhsi.run.reaper import stop_reaper
+
+    _preflight(cfg, opts)
     stop = stop or threading.Event()
     _install_signals(stop)
     run_dir = Path(cfg.learner.run_dir)
     save_config(cfg, run_dir / CONFIG_FILE)  # without the token: it comes from $PHYSHSI_TOKEN on resume
     metrics = MetricsLog(run_dir)
-    started_ray = _start_ray(opts.ray_address, cfg.actors.num_actors)
+    started_ray, reaper = _start_ray(opts.ray_address, cfg.actors.num_actors)
     learner: LocalLearner | RemoteLearner | None = None
     pool: ActorPool | None = None
     evaluator: PeriodicEval | None = None
@@ -304,6 +317,8 @@ def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) 
             import ray
 
             ray.shutdown()
+        if reaper is not None:
+            stop_reaper(reaper)  # a clean exit: nothing is left for it to end
     return TrainResult(
         run_dir=run_dir,
         updates=status["updates"],
