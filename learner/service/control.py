@@ -17,7 +17,7 @@ from typing import Any
 
 import redis
 
-from physhsi.errors import PhyshsiError
+from physhsi.errors import ConfigError, PhyshsiError
 
 log = logging.getLogger(__name__)
 
@@ -39,7 +39,7 @@ class ActorRecord:
 
 
 class TooManyActors(PhyshsiError):
-    """Register of a new actor id while `max_actors` ids are registered (gRPC RESOURCE_EXHAUSTED)."""
+    """Register of a new actor id while `max_registered` ids are registered (gRPC RESOURCE_EXHAUSTED)."""
 
 
 class RedisControlMirror:
@@ -96,10 +96,12 @@ class ControlState:
         desired_actors: int,
         mirror: RedisControlMirror | None = None,
         clock: Callable[[], float] = time.time,
-        max_actors: int = 1024,
+        max_actors: int = 1 << 16,
+        max_registered: int = 1024,
     ) -> None:
         self._lock = threading.Lock()
-        self.max_actors = max(1, int(max_actors))
+        self.max_actors = int(max_actors)  # bounds desired_actors (actors.max_actors)
+        self.max_registered = max(1, int(max_registered))  # bounds registered ids (memory)
         self._clock = clock
         self._mirror = mirror
         self._dirty = mirror is not None
@@ -116,22 +118,22 @@ class ControlState:
             log.warning("redis unreachable at start; control state starts empty: %s", exc)
             return
         if "desired_actors" in control:
-            self.desired_actors = int(control["desired_actors"])
+            self.desired_actors = min(int(control["desired_actors"]), self.max_actors)
             self.paused = control.get("paused", "0") == "1"
         self._actors = actors
 
     def register(self, actor_id: str, host: str, num_envs: int, incarnation: str) -> ActorRecord:
         """Returns the new record of `actor_id`; a changed incarnation counts one restart.
 
-        Raises TooManyActors when `actor_id` is new and `max_actors` ids are registered already.
+        Raises TooManyActors when `actor_id` is new and `max_registered` ids are registered already.
         """
         now = self._clock()
         with self._lock:
             old = self._actors.get(actor_id)
-            if old is None and len(self._actors) >= self.max_actors:
+            if old is None and len(self._actors) >= self.max_registered:
                 raise TooManyActors(
                     f"{len(self._actors)} actors are registered, the limit of "
-                    f"service.max_registered_actors={self.max_actors}"
+                    f"service.max_registered_actors={self.max_registered}"
                 )
             restarts = 0 if old is None else old.restarts + int(old.incarnation != incarnation)
             rec = ActorRecord(actor_id, host, int(num_envs), incarnation, now, now, restarts)
@@ -180,7 +182,14 @@ class ControlState:
             return sorted(self._actors.values(), key=lambda r: r.actor_id)
 
     def set_control(self, desired_actors: int | None = None, paused: bool | None = None) -> tuple[int, bool]:
-        """Updates the given flags and returns (desired_actors, paused)."""
+        """Updates the given flags and returns (desired_actors, paused).
+
+        Raises ConfigError when `desired_actors` is outside [0, max_actors] (nothing is changed then).
+        """
+        if desired_actors is not None and not 0 <= int(desired_actors) <= self.max_actors:
+            raise ConfigError(
+                f"desired_actors {desired_actors}: must be in [0, actors.max_actors={self.max_actors}]"
+            )
         with self._lock:
             if desired_actors is not None:
                 self.desired_actors = int(desired_actors)

@@ -10,6 +10,7 @@ import dataclasses
 import re
 import types
 import typing
+import urllib.parse
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
@@ -170,40 +171,12 @@ def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -
 
 
 def validate(cfg: Config, source: str = "config") -> None:
-    """Raises ConfigError when values are individually typed right but inconsistent together."""
-    checks = [
-        (cfg.env.sim_hz % cfg.env.control_hz == 0, "env.sim_hz must be a multiple of env.control_hz"),
-        (cfg.env.num_envs >= 1, "env.num_envs must be >= 1"),
-        (cfg.env.amp_history >= 2, "env.amp_history must be >= 2"),
-        (0.0 <= cfg.env.rsi_prob <= 1.0, "env.rsi_prob must be in [0, 1]"),
-        (
-            0 < cfg.env.min_object_distance <= cfg.env.max_object_distance,
-            "env.min_object_distance must be > 0 and <= env.max_object_distance",
-        ),
-        (cfg.ppo.horizon >= 1, "ppo.horizon must be >= 1"),
-        (cfg.ppo.minibatch_size >= 1, "ppo.minibatch_size must be >= 1"),
-        (0 < cfg.ppo.gamma <= 1, "ppo.gamma must be in (0, 1]"),
-        (cfg.learner.device in ("cpu", "cuda"), "learner.device must be 'cpu' or 'cuda'"),
-        (0 <= cfg.service.grpc_port < 65536, "service.grpc_port must be a port number"),
-        (0 <= cfg.service.status_port < 65536, "service.status_port must be a port number"),
-        *_service_limit_checks(cfg),
-    ]
-    for ok, message in checks:
-        if not ok:
-            raise ConfigError(f"{source}: {message}")
+    """Raises ConfigError naming `source` and the first broken value invariant (`physhsi.config.invariants`)."""
+    from physhsi.config.invariants import violations
 
-
-def _service_limit_checks(cfg: Config) -> list[tuple[bool, str]]:
-    """Returns (ok, message) for the input limits of the service and actor expiry."""
-    s = cfg.service
-    bounds = ("max_abs_obs", "max_abs_amp_obs", "max_abs_action", "max_abs_logp", "max_abs_reward",
-              "max_abs_episode_return")  # fmt: skip
-    checks = [(getattr(s, name) > 0, f"service.{name} must be > 0") for name in bounds]
-    checks.append((s.seq_window >= 1, "service.seq_window must be >= 1"))
-    checks.append((s.max_registered_actors >= 1, "service.max_registered_actors must be >= 1"))
-    checks.append((cfg.actors.stale_after_seconds > 0, "actors.stale_after_seconds must be > 0"))
-    checks.append((cfg.actors.expire_after_seconds >= 0, "actors.expire_after_seconds must be >= 0"))
-    return checks
+    problems = violations(cfg)
+    if problems:
+        raise ConfigError(f"{source}: {problems[0]}")
 
 
 def dump_config(cfg: Config) -> str:
@@ -211,9 +184,42 @@ def dump_config(cfg: Config) -> str:
     return yaml.safe_dump(to_dict(cfg), sort_keys=False, default_flow_style=False)
 
 
+REDACTED = "REDACTED"  # stands in for a password in a saved URL
+_SECRET_QUERY_KEYS = {"password", "passwd", "pass"}
+
+
+def redact_url(url: str) -> str:
+    """Returns `url` with the password of its user-info and any `password=` query value replaced by REDACTED.
+
+    The host, port, user name, database and other query values stay, so the saved config still says where
+    the run's Redis was.
+    """
+    parts = urllib.parse.urlsplit(url)
+    netloc = parts.netloc
+    if parts.password is not None:
+        userinfo, host = netloc.rsplit("@", 1)
+        netloc = f"{userinfo.split(':', 1)[0]}:{REDACTED}@{host}"
+    query = urllib.parse.parse_qsl(parts.query, keep_blank_values=True)
+    if any(k.lower() in _SECRET_QUERY_KEYS for k, _ in query):
+        query = [(k, REDACTED if k.lower() in _SECRET_QUERY_KEYS else v) for k, v in query]
+        return urllib.parse.urlunsplit(parts._replace(netloc=netloc, query=urllib.parse.urlencode(query)))
+    return urllib.parse.urlunsplit(parts._replace(netloc=netloc))
+
+
+def is_redacted(url: str) -> bool:
+    """Returns True when `url` carries a password that `redact_url` replaced."""
+    parts = urllib.parse.urlsplit(url)
+    query = urllib.parse.parse_qsl(parts.query, keep_blank_values=True)
+    return parts.password == REDACTED or any(
+        k.lower() in _SECRET_QUERY_KEYS and v == REDACTED for k, v in query
+    )
+
+
 def without_secrets(cfg: Config) -> Config:
-    """Returns `cfg` with the shared service token blanked (it comes from $PHYSHSI_TOKEN, never from files)."""
-    return dataclasses.replace(cfg, service=dataclasses.replace(cfg.service, token=""))
+    """Returns `cfg` fit to write into a file: the shared token blanked (it comes from $PHYSHSI_TOKEN) and
+    the Redis password redacted (a resumed run gets the real URL from --redis-url)."""
+    service = dataclasses.replace(cfg.service, token="", redis_url=redact_url(cfg.service.redis_url))
+    return dataclasses.replace(cfg, service=service)
 
 
 def save_config(cfg: Config, path: str | Path) -> Path:

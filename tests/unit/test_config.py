@@ -107,7 +107,7 @@ def test_inconsistent_values_rejected() -> None:
      ("service.max_registered_actors=0", "service.max_registered_actors")],
 )  # fmt: skip
 def test_input_limits_must_be_positive(override: str, key: str) -> None:
-    with pytest.raises(ConfigError, match=rf"{key} must be"):
+    with pytest.raises(ConfigError, match=rf"{key} = .*: must be"):
         load_config(None, [override])
     assert load_config(None, ["service.max_abs_obs=5e4"]).service.max_abs_obs == 5e4
 
@@ -145,3 +145,49 @@ def test_exponent_floats_without_a_dot_are_numbers() -> None:
     assert cfg.ppo.learning_rate == 1e-4 and cfg.ppo.kl_target == 0.02
     with pytest.raises(ConfigError, match=r"ppo\.learning_rate"):
         load_config(overrides=["ppo.learning_rate=fast"])
+
+
+@pytest.mark.parametrize(
+    ("override", "fragment"),
+    [
+        ("ppo.batch_samples=-128", "ppo.batch_samples = -128: must be a finite number >= 1"),
+        ("ppo.learning_rate=-1e-4", "ppo.learning_rate = -0.0001: must be a finite number > 0"),
+        ("ppo.learning_rate=.nan", "ppo.learning_rate = nan: must be a finite number > 0"),
+        ("ppo.epochs=-3", "ppo.epochs = -3: must be"),
+        ("actors.num_actors=-2", "actors.num_actors = -2: must be"),
+        ("service.grpc_workers=0", "service.grpc_workers = 0: must be"),
+        ("actors.num_actors=65", "actors.num_actors = 65 must be <= actors.max_actors = 64"),
+        ("ppo.min_learning_rate=1", "ppo.min_learning_rate = 1 must be <= ppo.max_learning_rate"),
+    ],
+)
+def test_value_invariants_name_the_key(override: str, fragment: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        load_config(overrides=[override])
+    msg = str(err.value)
+    assert fragment in msg and "\n" not in msg
+
+
+def test_value_invariants_name_the_file(tmp_path: Path) -> None:
+    path = _write(tmp_path, "ppo:\n  epochs: 0\n")
+    with pytest.raises(ConfigError, match=rf"{path}: ppo\.epochs = 0"):
+        load_config(path)
+
+
+@pytest.mark.parametrize(
+    ("url", "saved"),
+    [
+        ("redis://:hunter2@redis.example:6380/1", "redis://:REDACTED@redis.example:6380/1"),
+        ("redis://app:hunter2@[::1]:6379/0", "redis://app:REDACTED@[::1]:6379/0"),
+        ("rediss://redis.example/0?password=hunter2&db=1", "rediss://redis.example/0?password=REDACTED&db=1"),
+        ("redis://127.0.0.1:6379/0", "redis://127.0.0.1:6379/0"),
+    ],
+)
+def test_saved_config_redacts_the_redis_password(tmp_path: Path, url: str, saved: str) -> None:
+    from learner.service.weights_redis import redis_client
+
+    cfg = load_config(overrides=[f"service.redis_url={url}"])
+    text = save_config(cfg, tmp_path / "config.yaml").read_text()
+    assert "hunter2" not in text and load_config(tmp_path / "config.yaml").service.redis_url == saved
+    if saved != url:  # a resumed run must get the real URL; the placeholder is refused in one line
+        with pytest.raises(ConfigError, match=r"service\.redis_url: its password was redacted"):
+            redis_client(saved)

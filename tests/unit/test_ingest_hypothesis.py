@@ -95,7 +95,7 @@ class IngestSide:
     """The ingest side of one service plus the obs normalizer its accepted fragments would feed."""
 
     def __init__(self) -> None:
-        self.control = ControlState(1, max_actors=8)
+        self.control = ControlState(1, max_registered=8)
         self.tracker = StatusTracker()
         limits = IngestLimits(OBS, AMP, fragments_per_second=0.0)
         self.pipeline = IngestPipeline(limits, self.control, self.tracker, lambda: 0, queue_size=64)
