@@ -164,6 +164,9 @@ def _start_ray(address: str | None, num_actors: int) -> tuple[bool, Any]:
         ray.init(address=address, log_to_driver=False)
         return True, None
     reaper = spawn_reaper()
+    # Ray starts workers at nice 15, so on a small machine the learner (nice 0) and any other job preempt
+    # the rollout actors; they are the throughput. An explicit RAY_worker_niceness still wins.
+    os.environ.setdefault("RAY_worker_niceness", "0")
     # Logical CPUs bound how many 1-CPU actors `physhsi scale` can add on this machine.
     ray.init(num_cpus=max(os.cpu_count() or 1, num_actors), include_dashboard=False, log_to_driver=False)
     return True, reaper

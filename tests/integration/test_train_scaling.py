@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -29,6 +30,9 @@ def test_scale_up_and_down_without_restart(tmp_path: Path, capsys: pytest.Captur
         assert "desired actors 2" in capsys.readouterr().out
         wait_for(lambda: _live_actors(client.status()) == 2, 90, "status to show 2 actors")
         assert len(rollout_actor_pids()) == 2
+        # actors run at the driver's priority, not Ray's default nice 15 (they are the throughput)
+        mine = os.getpriority(os.PRIO_PROCESS, 0)
+        assert [os.getpriority(os.PRIO_PROCESS, p) for p in rollout_actor_pids()] == [mine, mine]
         assert main(["scale", "--actors", "1", "--learner", addr]) == 0
         wait_for(lambda: len(rollout_actor_pids()) == 1, 60, "one actor process to remain")
         assert client.status()["control"]["desired_actors"] == 1
