@@ -50,7 +50,7 @@ class PeriodicEval:
 
     def evaluate_once(self) -> float | None:
         """Evaluates the newest checkpoint (if it is new); returns its success rate or None."""
-        from physhsi.evaluation.metrics import summarize
+        from physhsi.evaluation.metrics import outcome_line, summarize
         from physhsi.evaluation.policy_io import load_policy
         from physhsi.evaluation.runner import EvalSpec, evaluate
 
@@ -65,10 +65,11 @@ class PeriodicEval:
         rate = float(summary["success_rate"])
         self.results.append((str(path), rate))
         self.report(rate, self.trials)
-        log.info(
-            "periodic eval of %s: success %.3f, fall rate %.3f, survival %.1f s over %d trials",
-            path.name, rate, summary["fall_rate"], summary["survival_s"], self.trials,
-        )  # fmt: skip
+        # printed beside the progress lines (logging is not configured for INFO in `physhsi train`)
+        print(
+            f"[eval] {path.name}: success {rate:.3f} over {self.trials} trials, {outcome_line(summary)}",
+            flush=True,
+        )
         return rate
 
     def _run(self) -> None:

@@ -62,13 +62,17 @@ def carry_success(box: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.n
 class TrialResult:
     """One evaluation trial: success, time of first success (s) and precision there (m); `fell` when a
     failure termination (fall, dropped box) ended it before any success, and `survival_s`, the time until
-    that failure (the trial's time limit when it did not fail; NaN when unknown)."""
+    that failure (the trial's time limit when it did not fail; NaN when unknown). `start_distance_m` and
+    `closest_distance_m` are the success criterion's distance (sit: hip to sit target, m) at the start and
+    the smallest reached before the trial ended: how far a policy that does not succeed got."""
 
     success: bool
     time_s: float = math.nan
     precision_m: float = math.nan
     fell: bool = False
     survival_s: float = math.nan
+    start_distance_m: float = math.nan
+    closest_distance_m: float = math.nan
 
 
 class FirstSuccessTracker:
@@ -138,16 +142,37 @@ def summarize(results: Sequence[TrialResult]) -> dict[str, Any]:
     }
 
 
+def _median(values: Sequence[float]) -> float:
+    kept = [v for v in values if not math.isnan(v)]
+    return float(np.median(kept)) if kept else math.nan
+
+
 def _survival(results: Sequence[TrialResult]) -> dict[str, Any]:
-    """Returns fall_rate (0-1, Wilson CI) and the mean / median survival_s (s) of trials that report it."""
+    """Returns fall_rate (0-1, Wilson CI), the mean / median survival_s (s), and the median start and
+    closest distance to the target (m) with the median approach (start - closest, m)."""
     falls = sum(r.fell for r in results)
     times = [r.survival_s for r in results if not math.isnan(r.survival_s)]
     return {
         "fall_rate": falls / len(results) if results else math.nan,
         "fall_rate_ci95": list(wilson_interval(falls, len(results))),
         "survival_s": float(np.mean(times)) if times else math.nan,
-        "survival_s_median": float(np.median(times)) if times else math.nan,
+        "survival_s_median": _median(times),
+        "start_distance_m_median": _median([r.start_distance_m for r in results]),
+        "closest_distance_m_median": _median([r.closest_distance_m for r in results]),
+        "approach_m_median": _median([r.start_distance_m - r.closest_distance_m for r in results]),
     }
+
+
+def outcome_line(summary: dict[str, Any]) -> str:
+    """Returns one line of falls, survival and approach (what a policy that does not succeed yet did)."""
+    lo, hi = summary.get("fall_rate_ci95", (math.nan, math.nan))
+    return (
+        f"falls {_fmt(summary.get('fall_rate', math.nan), 100)}% [{_fmt(lo, 100)}, {_fmt(hi, 100)}], "
+        f"survival median {_fmt(summary.get('survival_s_median', math.nan))} s "
+        f"(mean {_fmt(summary.get('survival_s', math.nan))} s), closest to the target median "
+        f"{_fmt(summary.get('closest_distance_m_median', math.nan), digits=2)} m "
+        f"(from {_fmt(summary.get('start_distance_m_median', math.nan), digits=2)} m at the start)"
+    )
 
 
 def _fmt(x: float, scale: float = 1.0, digits: int = 1) -> str:
@@ -172,4 +197,5 @@ def markdown_table(task: str, summary: dict[str, Any], perturbed: bool = False) 
     elif task in PAPER_TABLE1:
         rate, t, p = PAPER_TABLE1[task]
         lines.append(f"| paper Table 1 ({task}) | 4096 | {rate:.1f} | {t:.1f} | {p:.1f} |")
+    lines += ["", f"physhsi: {outcome_line(summary)}"]
     return "\n".join(lines)

@@ -34,10 +34,11 @@ class EvalWorkerImpl:
         self.cfg = build(Config, yaml.safe_load(cfg_yaml) or {})
         self.state = PolicyState.from_arrays(policy_arrays)
 
-    def run(self, spec: dict[str, Any], trial_ids: list[int]) -> list[tuple[bool, float, float, bool, float]]:
-        """Runs `trial_ids` of `spec`; returns (success, time_s, precision_m, fell, survival_s) per trial."""
+    def run(self, spec: dict[str, Any], trial_ids: list[int]) -> list[tuple[bool | float, ...]]:
+        """Runs `trial_ids` of `spec`; returns the TrialResult fields (success, time_s, precision_m, fell,
+        survival_s, start_distance_m, closest_distance_m) per trial, as a plain tuple."""
         results = runner.evaluate(runner.EvalSpec(**spec), self.cfg, self.state, trial_ids)
-        return [(r.success, r.time_s, r.precision_m, r.fell, r.survival_s) for r in results]
+        return [dataclasses.astuple(r) for r in results]
 
 
 EvalWorker: Any = ray.remote(num_cpus=1)(EvalWorkerImpl)  # Any: ray's ActorClass typing is partial
@@ -79,10 +80,10 @@ def evaluate_parallel(
         cfg_yaml, arrays = dump_config(cfg), state.to_arrays()
         actors = [EvalWorker.remote(cfg_yaml, arrays) for _ in chunks]
         refs = [a.run.remote(dataclasses.asdict(spec), ids) for a, ids in zip(actors, chunks, strict=True)]
-        rows: Sequence[tuple[bool, float, float, bool, float]] = [r for part in ray.get(refs) for r in part]
+        rows: Sequence[tuple[Any, ...]] = [r for part in ray.get(refs) for r in part]
         for actor in actors:
             ray.kill(actor)
     finally:
         if started:
             ray.shutdown()
-    return [TrialResult(bool(s), float(t), float(p), bool(f), float(v)) for s, t, p, f, v in rows]
+    return [TrialResult(*row) for row in rows]  # rows are dataclasses.astuple(TrialResult)

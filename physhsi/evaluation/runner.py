@@ -185,6 +185,8 @@ def run_batch(env: VecEnv, policy: Policy, trial_ids: Sequence[int], seed: int) 
     Stops early once every trial has succeeded or failed; time is (first success step) x control dt.
     """
     obs = reset_trials(env, trial_ids, seed)
+    start = success_and_precision(env.task, env.raw)[1]
+    closest = start.copy()
     tracker = M.FirstSuccessTracker(env.num_envs)
     open_ = np.ones(env.num_envs, bool)
     limit = env.cores[0].max_steps
@@ -193,6 +195,7 @@ def run_batch(env: VecEnv, policy: Policy, trial_ids: Sequence[int], seed: int) 
         result = env.step(policy(obs))
         success, precision = success_and_precision(env.task, env.raw)
         tracker.update(success & open_, precision, step * env.dt)
+        closest = np.where(open_, np.minimum(closest, precision), closest)
         fell_at[open_ & result.terminated & np.isnan(tracker.time_s)] = step * env.dt
         open_ &= ~result.terminated & np.isnan(tracker.time_s)
         if not open_.any():
@@ -201,8 +204,8 @@ def run_batch(env: VecEnv, policy: Policy, trial_ids: Sequence[int], seed: int) 
     fell = ~np.isnan(fell_at)
     survival = np.where(fell, fell_at, limit * env.dt)
     return [
-        replace(r, fell=bool(f), survival_s=float(s))
-        for r, f, s in zip(tracker.results(), fell, survival, strict=True)
+        replace(r, fell=bool(f), survival_s=float(s), start_distance_m=float(d0), closest_distance_m=float(d))
+        for r, f, s, d0, d in zip(tracker.results(), fell, survival, start, closest, strict=True)
     ]
 
 

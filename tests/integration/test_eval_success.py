@@ -148,3 +148,8 @@ def test_falls_and_survival_time_are_reported() -> None:
     assert [r.fell for r in results] == [False, False, True, True]
     assert [r.survival_s for r in results[:2]] == [3.0, 3.0]  # the time limit
     assert all(0.1 < r.survival_s < 2.0 for r in results[2:])  # a zero action falls within ~1 s
+    # standing still: the closest approach is the start distance (1-10 m); nobody gets nearer than 0.2 m
+    start = np.array([r.start_distance_m for r in results])
+    closest = np.array([r.closest_distance_m for r in results])
+    assert np.all((start > 0.5) & (start < 12.0)) and np.all(closest <= start) and np.all(closest > 0.2)
+    assert np.allclose(closest[:2], start[:2], atol=0.15)

@@ -37,6 +37,8 @@ def test_train_writes_a_resumable_run(tmp_path: Path, capsys: pytest.CaptureFixt
     )
     rate = evaluator.evaluate_once()
     assert rate is not None and 0.0 <= rate <= 1.0 and reports == [(rate, 2)]
+    printed = capsys.readouterr().out
+    assert "[eval] ckpt_" in printed and "falls" in printed and "closest to the target" in printed
     assert evaluator.evaluate_once() is None  # the same checkpoint is not evaluated twice
 
     again = resume_config(tmp_path, ["service.token=s3cret"])

@@ -96,3 +96,15 @@ def test_summary_reports_falls_and_survival_time() -> None:
     assert out["survival_s"] == pytest.approx(11.0) and out["survival_s_median"] == pytest.approx(11.25)
     lo, hi = out["fall_rate_ci95"]
     assert lo < 0.5 < hi
+
+
+def test_summary_reports_the_approach_of_trials_that_do_not_succeed() -> None:
+    results = [
+        TrialResult(False, start_distance_m=5.0, closest_distance_m=1.0),
+        TrialResult(False, start_distance_m=3.0, closest_distance_m=3.0),
+        TrialResult(False, start_distance_m=8.0, closest_distance_m=2.0),
+    ]
+    out = summarize(results)
+    assert out["start_distance_m_median"] == 5.0 and out["closest_distance_m_median"] == 2.0
+    assert out["approach_m_median"] == 4.0
+    assert "closest to the target median 2.00 m (from 5.00 m" in markdown_table("sit", out)
