@@ -33,6 +33,7 @@ FATAL_CODES = {
     grpc.StatusCode.PERMISSION_DENIED,
     grpc.StatusCode.UNIMPLEMENTED,
 }
+RETRY_LIMITED_CODES = {grpc.StatusCode.RESOURCE_EXHAUSTED, grpc.StatusCode.FAILED_PRECONDITION}
 MAX_EXHAUSTED_RETRIES = 8
 
 
@@ -187,9 +188,12 @@ class FragmentStream:
                     backoff, exhausted = 0.05, 0
             except grpc.RpcError as exc:
                 code = exc.code() if hasattr(exc, "code") else grpc.StatusCode.UNKNOWN
-                exhausted += int(code == grpc.StatusCode.RESOURCE_EXHAUSTED)
-                # RESOURCE_EXHAUSTED is the rate limit (retry) unless it repeats with no progress at all
-                if (code in FATAL_CODES or exhausted > MAX_EXHAUSTED_RETRIES) and not self._closing:
+                exhausted += int(code in RETRY_LIMITED_CODES)
+                # RESOURCE_EXHAUSTED is the rate limit and FAILED_PRECONDITION an expired registration that
+                # the reconnect hook renews: both retried, unless they repeat with no progress at all
+                unfixable = code == grpc.StatusCode.FAILED_PRECONDITION and self._on_connect is None
+                fatal = code in FATAL_CODES or unfixable or exhausted > MAX_EXHAUSTED_RETRIES
+                if fatal and not self._closing:
                     with self._cond:
                         self.error = LearnerRejected(
                             code, exc.details() if hasattr(exc, "details") else str(exc)

@@ -29,6 +29,11 @@ SEEN_WINDOW = 4096  # default seq window: seqs remembered per (actor, incarnatio
 MAX_SEQ = (1 << 53) - 1  # ~3e6 years at 100 fragments/s; also exact as a float in JSON consumers
 
 
+class NotRegistered(DataError):
+    """A fragment from an actor id with no live registration (never registered, or expired): the client
+    re-registers and resends (gRPC FAILED_PRECONDITION), so an actor paused past the expiry loses nothing."""
+
+
 class RateLimited(Exception):
     """An actor exceeded its fragments-per-second budget."""
 
@@ -144,7 +149,7 @@ class IngestPipeline:
             check_id("fragment field 'actor_id'", msg.actor_id)
             rec = self.control.get(msg.actor_id)
             if rec is None:
-                raise DataError(
+                raise NotRegistered(
                     f"fragment field 'actor_id': actor {msg.actor_id!r} is not registered (call Register)"
                 )
         except DataError as exc:

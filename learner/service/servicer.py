@@ -2,6 +2,7 @@
 
 It holds no training logic. Status codes: INVALID_ARGUMENT for a bad fragment (message names the field),
 RESOURCE_EXHAUSTED when an actor exceeds its rate limit or too many actors are registered,
+FAILED_PRECONDITION for a fragment of an unregistered (e.g. expired) actor: the client re-registers and resends,
 UNAUTHENTICATED from `auth.TokenInterceptor`. Identifiers follow `learner.service.ids`.
 """
 
@@ -17,7 +18,7 @@ import grpc
 from learner.service.codec import FRAGMENT_SCHEMA_VERSION
 from learner.service.control import ControlState, TooManyActors
 from learner.service.ids import check_id
-from learner.service.ingest import IngestPipeline, RateLimited
+from learner.service.ingest import IngestPipeline, NotRegistered, RateLimited
 from learner.service.limits import StreamBudget
 from learner.service.weights import WeightHub
 from physhsi.errors import ConfigError, DataError
@@ -70,6 +71,8 @@ class LearnerServicer(learner_pb2_grpc.LearnerServicer):
                 result = self.pipeline.submit(msg, context.is_active)
             except RateLimited as exc:
                 context.abort(grpc.StatusCode.RESOURCE_EXHAUSTED, str(exc))
+            except NotRegistered as exc:  # retryable: the client re-registers on reconnect and resends
+                context.abort(grpc.StatusCode.FAILED_PRECONDITION, str(exc))
             except DataError as exc:
                 context.abort(grpc.StatusCode.INVALID_ARGUMENT, str(exc))
             if result is None:

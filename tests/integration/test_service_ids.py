@@ -130,6 +130,7 @@ def test_registrations_that_stop_heartbeating_expire_with_their_state() -> None:
         assert not client.heartbeat("quiet", "i0", 0).known  # tells the actor to register again
         err = _stream_error(client, _msg(actor="quiet", seq=1))
         assert err is not None and "not registered" in (err.details() or "")
+        assert err.code() == grpc.StatusCode.FAILED_PRECONDITION  # retryable, not fatal to the actor
         client.register("quiet", "h", M, "i0")
         assert _stream_error(client, _msg(actor="quiet", seq=1)) is None
     finally:
@@ -183,3 +184,26 @@ def test_a_new_incarnation_drops_the_old_seq_window(served: tuple[LearnerService
         acks = list(client.stub.StreamFragments(iter([_msg(inc=inc)]), timeout=10))
         assert acks[0].result == learner_pb2.ACK_RESULT_ACCEPTED
     assert service.pipeline.state_sizes() == {"buckets": 1, "seq_windows": 1}
+
+
+def test_an_expired_actor_re_registers_and_loses_no_fragment() -> None:
+    """The real FragmentStream: a fragment sent after the registration expired is delivered once the
+    stream's reconnect hook has registered again (FAILED_PRECONDITION is retried, not fatal)."""
+    service = _service(expire_after=0.5)
+    client = LearnerClient(service.grpc_address)
+    try:
+        stream = client.fragment_stream(2, register=("sleepy", "h", M, "i0"))  # registers on connect
+        stream.send(_msg(actor="sleepy", seq=0))
+        assert stream.flush(timeout=10.0) and stream.results["ACK_RESULT_ACCEPTED"] == 1
+        deadline = time.monotonic() + 10.0
+        while service.control.actors():  # silent past the expiry (a paused or swapped-out actor)
+            assert time.monotonic() < deadline, "the silent registration did not expire"
+            time.sleep(0.1)
+        stream.send(_msg(actor="sleepy", seq=1))
+        assert stream.flush(timeout=10.0) and stream.error is None
+        assert stream.results["ACK_RESULT_ACCEPTED"] == 2 and stream.reconnects >= 1
+        assert [r.actor_id for r in service.control.actors()] == ["sleepy"]
+        stream.close()
+    finally:
+        client.close()
+        service.stop()

@@ -155,7 +155,8 @@ def test_unregistered_actor_is_rejected(svc: tuple[LearnerService, SinkCore, Lea
     stream.send(_frag(0, actor="ghost"), timeout=10)
     with pytest.raises(LearnerRejected, match="'actor_id'") as info:
         stream.flush(timeout=10)
-    assert info.value.code == grpc.StatusCode.INVALID_ARGUMENT
+    # retryable in general (re-register), but this stream has no register hook to fix it with
+    assert info.value.code == grpc.StatusCode.FAILED_PRECONDITION
     stream.close()
     other = client.fragment_stream(max_unacked=2)
     other.send(_frag(0, inc="old-incarnation"), timeout=10)
