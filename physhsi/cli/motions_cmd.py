@@ -18,7 +18,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("paths", nargs="+", metavar="PATH")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--format", choices=FORMATS, default="auto")
-    p.add_argument("--mapping", metavar="FILE", help="joint mapping YAML/JSON {our body: source joint}")
+    p.add_argument(
+        "--mapping",
+        metavar="FILE",
+        help="joint mapping YAML/JSON {our body: source joint} (BVH default: a preset, else names + hierarchy)",
+    )
     p.add_argument("--scale", default="auto", help="BVH units -> metres ('auto', or a number, CMU 0.056444)")
     p.add_argument("--up", choices=("y", "z"), default="y", help="BVH up axis")
     p = sub.add_parser("info", help="print a table of the clips in folders / files / dataset YAMLs")
@@ -63,7 +67,7 @@ def _import(args: argparse.Namespace) -> int:
         elif fmt == "bvh":
             from physhsi.motion.importers.bvh import import_bvh
 
-            clip = import_bvh(path, mapping, args.scale, args.up)
+            clip = import_bvh(path, mapping, args.scale, args.up, report=print)
         else:
             from physhsi.motion.importers.amass import import_amass
 

@@ -1,14 +1,17 @@
 """BVH importer: parse the hierarchy and frames, convert to a z-up SourceMotion, retarget with a mapping.
 
-Rotation channels compose in the order listed (`Zrotation Yrotation Xrotation` = Rz @ Ry @ Rx, degrees).
-Position channels replace the joint offset. `up_axis='y'` (BVH default, CMU) maps source (x, y, z) to our
-(y, z, x): up becomes z, the CMU left (+x) becomes our +y. `scale` converts file units to metres ('auto'
-guesses metres, centimetres or CMU units 0.056444 from the leg length). cgspeed CMU conversions start with
-a T-pose reference frame whose rotations are all integers; `drop_tpose='auto'` removes it.
+Rotation channels compose in the order listed (`Zrotation Yrotation Xrotation` = Rz @ Ry @ Rx, degrees),
+so every order works; channel names are read case-insensitively and headers may use tabs. Root position
+channels are added to the root offset (non-zero offsets are kept). `up_axis='y'` (BVH default, CMU) maps
+source (x, y, z) to our (y, z, x): up becomes z, the CMU left (+x) becomes our +y. `scale` converts file
+units to metres ('auto' guesses m, cm, CMU units 0.056444, inches or mm from the leg length). cgspeed CMU
+conversions start with a T-pose reference frame whose rotations are all integers; `drop_tpose='auto'`
+removes it. The joint mapping comes from `bvh_mapping.choose_mapping` unless one is passed.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,25 +20,12 @@ import numpy as np
 from physhsi import geometry as geo
 from physhsi.errors import DataError
 from physhsi.motion.clip import MotionClip
+from physhsi.motion.importers.bvh_mapping import PRESETS, choose_mapping, describe
 from physhsi.motion.importers.retarget import SourceMotion, leg_length, retarget
 
+__all__ = ["PRESETS", "BvhData", "import_bvh", "parse_bvh", "to_source"]
+
 CMU_SCALE = 0.056444  # CMU / cgspeed BVH units -> metres (poselib retarget_cmu_to_amp.json)
-# {our body: source joint} for the two CMU BVH namings (cgspeed conversions and the bvh11/Acclaim one).
-CMU_CGSPEED = {
-    "pelvis": "Hips", "torso": "Spine1", "head": "Head",
-    "right_upper_arm": "RightArm", "right_lower_arm": "RightForeArm", "right_hand": "RightHand",
-    "left_upper_arm": "LeftArm", "left_lower_arm": "LeftForeArm", "left_hand": "LeftHand",
-    "right_thigh": "RightUpLeg", "right_shin": "RightLeg", "right_foot": "RightFoot",
-    "left_thigh": "LeftUpLeg", "left_shin": "LeftLeg", "left_foot": "LeftFoot",
-}  # fmt: skip
-CMU_ACCLAIM = {
-    "pelvis": "Hips", "torso": "Chest2", "head": "Head",
-    "right_upper_arm": "RightShoulder", "right_lower_arm": "RightElbow", "right_hand": "RightWrist",
-    "left_upper_arm": "LeftShoulder", "left_lower_arm": "LeftElbow", "left_hand": "LeftWrist",
-    "right_thigh": "RightHip", "right_shin": "RightKnee", "right_foot": "RightAnkle",
-    "left_thigh": "LeftHip", "left_shin": "LeftKnee", "left_foot": "LeftAnkle",
-}  # fmt: skip
-PRESETS: dict[str, dict[str, str]] = {"cmu": CMU_CGSPEED, "cmu_acclaim": CMU_ACCLAIM}
 _AXES = {"X": np.array([1.0, 0, 0]), "Y": np.array([0, 1.0, 0]), "Z": np.array([0, 0, 1.0])}
 _Y_UP = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # (x, y, z) -> (y, z, x)
 
@@ -84,7 +74,8 @@ def parse_bvh(path: str | Path) -> BvhData:
             elif tok[0] == "OFFSET" and not in_end:
                 offsets[stack[-1]] = [float(v) for v in tok[1:4]]
             elif tok[0] == "CHANNELS" and not in_end:
-                channels[stack[-1]] = tuple(tok[2 : 2 + int(tok[1])])
+                # Case differs between exporters (Xrotation, XROTATION): normalise to 'Xrotation'.
+                channels[stack[-1]] = tuple(c[0].upper() + c[1:].lower() for c in tok[2 : 2 + int(tok[1])])
             elif tok[0] == "}":
                 if in_end:
                     in_end -= 1
@@ -92,9 +83,11 @@ def parse_bvh(path: str | Path) -> BvhData:
                     stack.pop()
             elif tok[0] == "MOTION":
                 break
+        while i < len(lines) and not lines[i].strip():
+            i += 1
         n_frames = int(lines[i].split(":")[1])
         frame_time = float(lines[i + 1].split(":")[1])
-        rows = [ln.split() for ln in lines[i + 2 : i + 2 + n_frames] if ln.strip()]
+        rows = [ln.split() for ln in lines[i + 2 :] if ln.strip()][:n_frames]
         frames = np.array(rows, dtype=np.float64)
     except (IndexError, ValueError) as exc:
         raise DataError(f"{path}: malformed BVH near line {i + 1} ({exc})") from exc
@@ -125,12 +118,17 @@ def _is_tpose_frame(bvh: BvhData) -> bool:
     )
 
 
-def _guess_scale(bvh: BvhData, mapping: dict[str, str]) -> float:
-    """Returns file units -> metres from the left leg length (about 0.85 m for an adult)."""
-    ident = geo.quat_identity((len(bvh.names),))
+def _rest_positions(bvh: BvhData) -> np.ndarray:
+    """Returns the rest-pose joint positions [J, 3] (file units and axes, root at its offset)."""
     from physhsi.motion.skeleton import chain_fk
 
-    rest = chain_fk(np.zeros(3), ident[0], ident, bvh.offsets, bvh.parents)[0]
+    ident = geo.quat_identity((len(bvh.names),))
+    return chain_fk(np.zeros(3), ident[0], ident, bvh.offsets, bvh.parents)[0]
+
+
+def _guess_scale(bvh: BvhData, mapping: dict[str, str]) -> float:
+    """Returns file units -> metres from the left leg length (about 0.85 m for an adult)."""
+    rest = _rest_positions(bvh)
     idx = [
         bvh.names.index(mapping[b])
         for b in ("left_thigh", "left_shin", "left_foot")
@@ -139,7 +137,7 @@ def _guess_scale(bvh: BvhData, mapping: dict[str, str]) -> float:
     if len(idx) != 3:
         return 1.0
     leg = leg_length(rest, *idx)
-    for scale in (1.0, 0.01, CMU_SCALE, 0.001):
+    for scale in (1.0, 0.01, CMU_SCALE, 0.0254, 0.001):
         if 0.5 <= leg * scale <= 1.3:
             return scale
     raise DataError(f"cannot guess the BVH unit scale from a leg length of {leg:.3g} units; pass --scale")
@@ -178,16 +176,6 @@ def to_source(
     return SourceMotion(bvh.names, bvh.parents, offsets, local, root_pos, fps, source)
 
 
-def preset_for(names: tuple[str, ...]) -> dict[str, str]:
-    """Returns the CMU preset whose joint names the skeleton has, or raises DataError."""
-    for preset in PRESETS.values():
-        if set(preset.values()) <= set(names):
-            return preset
-    raise DataError(
-        f"no joint-mapping preset fits this skeleton ({', '.join(names[:8])}, ...); pass --mapping"
-    )
-
-
 def import_bvh(
     path: str | Path,
     mapping: dict[str, str] | None = None,
@@ -195,13 +183,24 @@ def import_bvh(
     up_axis: str = "y",
     drop_tpose: bool | str = "auto",
     name: str | None = None,
+    report: Callable[[str], None] | None = None,
 ) -> MotionClip:
-    """Returns our retargeted clip of the BVH file at `path` (mapping defaults to the matching CMU preset)."""
+    """Returns our retargeted clip of the BVH file at `path`.
+
+    `mapping` {our body: joint} overrides the automatic choice (a preset, else name + hierarchy matching,
+    see `bvh_mapping`); `report` receives one line naming the mapping used.
+    """
     bvh = parse_bvh(path)
-    mapping = mapping or preset_for(bvh.names)
+    if mapping is None:
+        rest = _rest_positions(bvh)
+        how, mapping = choose_mapping(bvh.names, bvh.parents, rest, str(path))
+    else:
+        how = "from --mapping"
     for body, joint in mapping.items():
         if joint not in bvh.names:
             raise DataError(f"{path}: mapping names unknown joint '{joint}' (for our '{body}')")
+    if report is not None:
+        report(f"{path}: {describe(how, mapping)}")
     s = _guess_scale(bvh, mapping) if scale == "auto" else float(scale)
     drop = _is_tpose_frame(bvh) if drop_tpose == "auto" else bool(drop_tpose)
     src = to_source(bvh, str(path), s, up_axis, drop)
