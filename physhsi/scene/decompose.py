@@ -6,17 +6,27 @@ voxel volume / hull volume >= CONVEX_FILL) becomes one convex mesh piece, anythi
 one component, thin or open surfaces) is voxelized at `pitch`, filled, and the occupied voxels are merged
 greedily into axis-aligned boxes. Box tops lie within one pitch of the true surface, which keeps seats
 sit-able and the ray-cast seat height within ~pitch of the mesh.
+
+Bounded work for meshes as users have them: more than MAX_COMPONENTS components (polygon soups, scanned
+clutter) are voxelized together as one; hull pieces thinner than MIN_THICKNESS (2 x volume / area, so a
+diagonal sliver counts as thin) go to the voxel path, as MuJoCo rejects near-zero mesh volumes; the pitch
+is coarsened until the voxel grid has at most MAX_VOXELS cells; and an optional `Budget` is checked
+between components and retries.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import trimesh
+from scipy import ndimage
 
+from physhsi.scene.meshcheck import Budget
 from physhsi.scene.parts import Part, box_part
 
 CONVEX_FILL = 0.8  # fraction of the hull a component must fill to be kept as one convex piece
 MIN_THICKNESS = 0.005  # m, thinner hulls are degenerate for MuJoCo and go to the voxel path
+MAX_COMPONENTS = 64  # more connected components than this are voxelized as one mesh
+MAX_VOXELS = 3_000_000  # cells of one voxel grid (about 1 s of voxelization)
 
 
 def greedy_boxes(occ: np.ndarray) -> list[tuple[int, int, int, int, int, int]]:
@@ -44,12 +54,46 @@ def greedy_boxes(occ: np.ndarray) -> list[tuple[int, int, int, int, int, int]]:
     return boxes
 
 
-def voxel_boxes(mesh: trimesh.Trimesh, pitch: float) -> list[Part]:
-    """Returns box parts (object frame, m) covering the filled voxelization of `mesh` at `pitch` m."""
-    grid = mesh.voxelized(pitch).fill()
-    origin = grid.transform[:3, 3]  # voxel (0, 0, 0) centre; trimesh grids are axis aligned
+Filled = tuple[
+    np.ndarray, np.ndarray, float
+]  # (occupancy [X, Y, Z] bool, voxel (0,0,0) centre [3] m, pitch m)
+
+
+def surface_points(mesh: trimesh.Trimesh, step: float) -> np.ndarray:
+    """Returns points [N, 3] covering every triangle of `mesh` with spacing at most `step` (a barycentric
+    grid per triangle; vectorised per grid size, no subdivision, so polygon soups cost what their area does)."""
+    tris = mesh.triangles
+    edge = np.linalg.norm(tris - np.roll(tris, 1, axis=1), axis=-1).max(axis=1)
+    n = np.clip(np.ceil(edge / step), 1, 1000).astype(int)
+    out = [mesh.vertices]
+    for k in np.unique(n):
+        i, j = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
+        keep = i + j <= k
+        w = np.stack([i[keep], j[keep], k - i[keep] - j[keep]], axis=1) / k  # [P, 3] barycentric
+        out.append((w @ tris[n == k]).reshape(-1, 3))
+    return np.concatenate(out)
+
+
+def _filled_grid(mesh: trimesh.Trimesh, pitch: float) -> Filled:
+    """Returns the filled voxelization of `mesh`: surface voxels (points rounded to the nearest voxel
+    centre, as trimesh does) with enclosed cavities filled; `pitch` coarsened by 1.25x steps until the
+    grid has at most MAX_VOXELS cells."""
+    while float(np.prod(mesh.extents / pitch + 1)) > MAX_VOXELS:
+        pitch *= 1.25
+    idx = np.round(surface_points(mesh, pitch / 2) / pitch).astype(np.int64)
+    lo = idx.min(axis=0)
+    idx -= lo
+    occ = np.zeros(idx.max(axis=0) + 1, dtype=bool)
+    occ[idx[:, 0], idx[:, 1], idx[:, 2]] = True
+    return ndimage.binary_fill_holes(occ), lo * pitch, pitch
+
+
+def voxel_boxes(mesh: trimesh.Trimesh, pitch: float, filled: Filled | None = None) -> list[Part]:
+    """Returns box parts (object frame, m) covering the filled voxelization of `mesh` at `pitch` m
+    (`filled`: a grid from `_filled_grid` to reuse)."""
+    occ, origin, pitch = filled if filled is not None else _filled_grid(mesh, pitch)
     parts = []
-    for i0, j0, k0, i1, j1, k1 in greedy_boxes(grid.matrix):
+    for i0, j0, k0, i1, j1, k1 in greedy_boxes(occ):
         # Voxels overhang the surface by up to half a pitch: clip to the mesh bounds (floor stays at z = 0).
         lo = np.maximum(origin + (np.array([i0, j0, k0]) - 0.5) * pitch, mesh.bounds[0])
         hi = np.minimum(origin + (np.array([i1, j1, k1]) + 0.5) * pitch, mesh.bounds[1])
@@ -59,37 +103,54 @@ def voxel_boxes(mesh: trimesh.Trimesh, pitch: float) -> list[Part]:
     return parts
 
 
-def _convex_piece(comp: trimesh.Trimesh, pitch: float) -> Part | None:
-    """Returns the component's convex hull as a mesh part if the component nearly fills it, else None."""
+def _pieces(comp: trimesh.Trimesh, pitch: float) -> list[Part]:
+    """Returns [the component's convex hull] if the component nearly fills it, else its voxel boxes
+    (one voxelization serves both the fill test and the boxes of an open surface)."""
+    filled = None
     try:
-        hull = comp.convex_hull
+        hull: trimesh.Trimesh | None = comp.convex_hull
     except Exception:  # qhull fails on flat or degenerate input: use the voxel path
-        return None
-    if min(hull.extents) < MIN_THICKNESS or hull.volume <= 0:
-        return None
-    if comp.is_watertight and comp.volume > 0:
-        fill = comp.volume / hull.volume
-    else:
-        fill = comp.voxelized(pitch).fill().filled_count * pitch**3 / hull.volume
-    if fill < CONVEX_FILL:
-        return None
-    return Part(
-        "mesh", (), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), np.asarray(hull.vertices, dtype=float), "hull"
+        hull = None
+    if hull is not None and _thick(hull):
+        if comp.is_watertight and comp.volume > 0:
+            fill = comp.volume / hull.volume
+        else:
+            filled = _filled_grid(comp, pitch)
+            fill = float(filled[0].sum()) * filled[2] ** 3 / hull.volume
+        if fill >= CONVEX_FILL:
+            verts = np.asarray(hull.vertices, dtype=float)
+            return [Part("mesh", (), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), verts, "hull")]
+    return voxel_boxes(comp, pitch, filled)
+
+
+def _thick(hull: trimesh.Trimesh) -> bool:
+    """Returns True when a hull is thick enough for MuJoCo: every bbox extent and 2 x volume / area (the
+    thickness of a slab, so a tilted sliver counts as thin) at least MIN_THICKNESS."""
+    return bool(
+        min(hull.extents) >= MIN_THICKNESS
+        and hull.volume > 0
+        and 2 * hull.volume / hull.area >= MIN_THICKNESS
     )
 
 
-def convex_parts(mesh: trimesh.Trimesh, pitch: float = 0.02, max_parts: int = 256) -> list[Part]:
+def convex_parts(
+    mesh: trimesh.Trimesh, pitch: float = 0.02, max_parts: int = 256, budget: Budget | None = None
+) -> list[Part]:
     """Returns collision parts (convex hull pieces and voxel boxes) approximating `mesh` (object frame, m).
 
-    When the result has more than `max_parts` parts the voxel pitch is coarsened by 1.5x and retried.
+    When the result has more than `max_parts` parts the voxel pitch is coarsened by 1.5x and retried;
+    `budget` (if given) is checked between components and attempts.
     """
+    # body_count is cheap; split() builds one Trimesh per component (minutes for a polygon soup).
+    many = mesh.body_count > MAX_COMPONENTS
+    comps = [mesh] if many else [c for c in mesh.split(only_watertight=False) if len(c.faces)]
+    parts: list[Part] = []
     for _ in range(4):
-        parts: list[Part] = []
-        for comp in mesh.split(only_watertight=False):
-            if len(comp.faces) == 0:
-                continue
-            piece = _convex_piece(comp, pitch)
-            parts.extend([piece] if piece is not None else voxel_boxes(comp, pitch))
+        parts = []
+        for comp in comps:
+            if budget is not None:
+                budget.check("collision decomposition")
+            parts.extend(_pieces(comp, pitch))
         if len(parts) <= max_parts:
             return parts
         pitch *= 1.5
