@@ -28,8 +28,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     im.add_argument(
         "--category", required=True, help="chair, armchair, table, low_stool, high_stool, sofa, bed, box"
     )
-    im.add_argument("--units", default="auto", choices=["m", "cm", "mm", "auto"])
-    im.add_argument("--up", default="auto", choices=["y", "z", "auto"])
+    im.add_argument(
+        "--units",
+        default="auto",
+        choices=["m", "cm", "mm", "inch", "arbitrary", "auto"],
+        help="file units; arbitrary = rescale to the category's typical height; auto = scored guess",
+    )
+    im.add_argument(
+        "--up",
+        default="auto",
+        choices=["+x", "-x", "+y", "-y", "+z", "-z", "y", "z", "auto"],
+        help="the file's up axis (y = +y, z = +z); auto = scored guess, printed with its reasons",
+    )
     im.add_argument(
         "--facing", default="auto", help="direction a seated person faces in the file: +x -x +y -y auto"
     )
@@ -82,7 +92,9 @@ def _import(args: argparse.Namespace) -> int:
     from physhsi.scene.importer import import_mesh
     from physhsi.scene.io import save_object
 
-    obj = import_mesh(args.mesh, args.category, args.units, args.up, args.facing, args.name, args.pitch)
+    obj = import_mesh(
+        args.mesh, args.category, args.units, args.up, args.facing, args.name, args.pitch, report=print
+    )
     out = Path(args.out) if args.out else Path("objects") / obj.name
     save_object(obj, out)
     d = obj.describe()

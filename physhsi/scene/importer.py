@@ -1,20 +1,21 @@
 """Import a user mesh (OBJ/STL/PLY/GLB/...) as a `SceneObject` with collision parts and automatic targets.
 
-Steps: load -> units (m | cm | mm | auto) -> up axis (z | y | auto) -> centre (footprint centre at the
-origin, lowest point on the floor) -> collision = `convex_parts` -> facing -> targets by ray casts.
+Steps: load + validate (`meshcheck`) -> up axis and units (`orient.infer_orientation`: +-x/+-y/+-z x
+m/cm/mm/inch/arbitrary scored against the category's size priors and mesh evidence; --up / --units
+override) -> centre (footprint centre at the origin, lowest point on the floor) -> collision =
+`convex_parts` (bounded; MuJoCo-rejected hull pieces fall back to boxes) -> facing -> targets by ray casts.
+The whole import runs under a wall-clock budget (`meshcheck.IMPORT_BUDGET_S`).
 
 Facing convention: the object frame faces +x, the direction a seated person looks (backrest/headboard at
 -x). `facing` names that direction in the file's frame after the up-axis fix (+x, -x, +y, -y); `auto`
 finds the backrest or headboard from the height map (the tall geometry around the seat, armrests cancel)
 and turns the object so it lies toward -x; objects without a back (stools, tables, boxes) keep their axes.
-Auto units pick the unit that makes the largest extent closest to 1 m (within 0.2-4 m). Auto up picks,
-between z-up and y-up, the pose that covers its footprint seen from above and has its seat/mattress at a
-height typical of the category (`_Pose.up_score`); pass --up explicitly when a mesh defeats it.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,8 +25,10 @@ import trimesh
 from physhsi.errors import DataError
 from physhsi.scene.build import assemble, parts_xml
 from physhsi.scene.decompose import convex_parts
+from physhsi.scene.meshcheck import Budget, load_mesh
 from physhsi.scene.objects import CATEGORIES, LIE_CATEGORIES, SIT_CATEGORIES, SceneObject
-from physhsi.scene.parts import Part, rotate_part_z
+from physhsi.scene.orient import UNITS, UP_ALIASES, UP_AXES, Orientation, infer_orientation, up_rotation
+from physhsi.scene.parts import Part, box_part, rotate_part_z
 from physhsi.scene.targets import (
     HeightMap,
     back_direction,
@@ -35,46 +38,9 @@ from physhsi.scene.targets import (
     seat_point,
 )
 
-UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+__all__ = ["FACINGS", "centre_on_floor", "import_mesh", "load_mesh"]
 FACINGS = {"+x": 0.0, "+y": math.pi / 2, "-x": math.pi, "-y": -math.pi / 2}
-PLAUSIBLE_EXTENT = (0.2, 4.0)  # m, largest extent of a piece of furniture or a box
-
-
-def load_mesh(path: str | Path) -> trimesh.Trimesh:
-    """Returns the mesh in `path` (all geometry merged); raises DataError for missing/empty/broken files."""
-    p = Path(path)
-    if not p.is_file():
-        raise DataError(f"{p}: mesh file not found")
-    try:
-        mesh = trimesh.load(p, force="mesh")
-    except Exception as exc:  # trimesh raises many types for broken files
-        raise DataError(f"{p}: unreadable mesh ({exc})") from exc
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise DataError(f"{p}: mesh has no faces")
-    if not np.isfinite(mesh.vertices).all():
-        raise DataError(f"{p}: mesh has non-finite vertices")
-    return mesh
-
-
-def unit_scale(mesh: trimesh.Trimesh, units: str) -> float:
-    """Returns the factor to metres for `units`; 'auto' chooses the unit giving the most plausible size."""
-    if units != "auto":
-        if units not in UNITS:
-            raise DataError(f"--units: expected one of {[*UNITS, 'auto']}, got {units!r}")
-        return UNITS[units]
-    extent = float(max(mesh.extents))
-    fits = [s for s in UNITS.values() if PLAUSIBLE_EXTENT[0] <= extent * s <= PLAUSIBLE_EXTENT[1]]
-    candidates = fits or list(UNITS.values())
-    return min(candidates, key=lambda s: abs(math.log(extent * s)))
-
-
-def _up_rotation(up: str) -> np.ndarray:
-    """Returns the 4x4 rotation taking the file's up axis to +z (y-up: +90 deg about x)."""
-    if up == "z":
-        return np.eye(4)
-    if up == "y":
-        return trimesh.transformations.rotation_matrix(math.pi / 2, [1, 0, 0])
-    raise DataError(f"--up: expected y, z or auto, got {up!r}")
+Report = Callable[[str], None]
 
 
 def centre_on_floor(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
@@ -83,11 +49,6 @@ def centre_on_floor(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     lo, hi = out.bounds
     out.apply_translation([-(lo[0] + hi[0]) / 2, -(lo[1] + hi[1]) / 2, -lo[2]])
     return out
-
-
-# Typical seat / mattress surface heights (m), the prior of the auto up-axis test.
-TYPICAL_SURFACE = {"chair": 0.45, "armchair": 0.42, "sofa": 0.42, "table": 0.72, "low_stool": 0.32,
-                   "high_stool": 0.70, "bed": 0.55}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -100,27 +61,12 @@ class _Pose:
     mask: np.ndarray | None
 
     @classmethod
-    def of(cls, mesh: trimesh.Trimesh, pitch: float) -> _Pose:
-        parts = convex_parts(mesh, pitch)
+    def of(cls, mesh: trimesh.Trimesh, parts: list[Part]) -> _Pose:
+        """Returns the pose of `mesh` (z up, on the floor) with its compiled `parts` and top height map."""
         model, data = compile_collision_model(parts_xml(parts))
         lo, hi = mesh.bounds
         hm = height_map(model, data, lo, hi, max_cells=48)
         return cls(mesh, parts, hm, largest_plateau(hm))
-
-    def up_score(self, category: str) -> float:
-        """Returns footprint coverage seen from above minus 2 x the seat-height error vs the category prior.
-
-        Upright furniture covers its footprint from above (seat, mattress); lying on its side or back it
-        leaves most of it empty and its flat top sits at an implausible height.
-        """
-        if self.mask is None:
-            return -np.inf
-        cover = float(np.isfinite(self.hm.heights).mean())
-        typical = TYPICAL_SURFACE.get(category)
-        if typical is None:
-            return cover
-        z = seat_point(self.hm, self.mask)[2]
-        return cover - 2.0 * abs(z - typical)
 
     def turned(self, yaw: float) -> _Pose:
         """Returns this pose turned by `yaw` (a multiple of 90 deg) about z; parts turn without re-voxelizing."""
@@ -130,16 +76,30 @@ class _Pose:
         return _Pose(mesh, [rotate_part_z(p, yaw) for p in self.parts], self.hm, None)
 
 
-def resolve_up(mesh: trimesh.Trimesh, up: str, category: str, pitch: float) -> _Pose:
-    """Returns the z-up pose for `up` in {z, y, auto}; auto keeps the candidate with the best up score."""
-    cands = ("z", "y") if up == "auto" else (up,)
-    poses = []
-    for cand in cands:
-        m = mesh.copy()
-        m.apply_transform(_up_rotation(cand))
-        poses.append(_Pose.of(centre_on_floor(m), pitch))
-    # max() keeps the first (z) on ties.
-    return max(poses, key=lambda p: p.up_score(category))
+def _as_box(part: Part) -> Part:
+    """Returns the axis-aligned bounding box of `part` as a box part (for hulls MuJoCo rejects)."""
+    lo, hi = part.mesh().bounds
+    return box_part(tuple((lo + hi) / 2), tuple(np.maximum((hi - lo) / 2, 1e-3)), part.role or "hull")
+
+
+def checked_parts(parts: Sequence[Part], path: str | Path, pitch: float) -> list[Part]:
+    """Returns `parts` if MuJoCo compiles them, else with every mesh part replaced by its bounding box;
+    DataError naming `path` when there are no parts or MuJoCo still refuses them."""
+    if not parts:
+        raise DataError(
+            f"{path}: no collision geometry at --pitch {pitch:g} m (the mesh is thinner than a voxel)"
+        )
+    try:
+        compile_collision_model(parts_xml(parts))
+        return list(parts)
+    except ValueError:  # MuJoCo: 'mesh volume is too small' and kin for near-degenerate hulls
+        boxed = [_as_box(p) if p.kind == "mesh" else p for p in parts]
+    try:
+        compile_collision_model(parts_xml(boxed))
+    except ValueError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise DataError(f"{path}: MuJoCo rejected the collision geometry ({first})") from exc
+    return boxed
 
 
 def auto_facing(pose: _Pose) -> float:
@@ -155,6 +115,28 @@ def auto_facing(pose: _Pose) -> float:
     return float(np.angle(np.exp(1j * (math.pi - quarter * math.pi / 2))))
 
 
+def _check_options(category: str, units: str, up: str, facing: str) -> None:
+    """Raises DataError naming the option when a category / units / up / facing value is unknown."""
+    if category not in CATEGORIES:
+        raise DataError(f"--category: expected one of {list(CATEGORIES)}, got {category!r}")
+    if facing != "auto" and facing not in FACINGS:
+        raise DataError(f"--facing: expected one of {[*FACINGS, 'auto']}, got {facing!r}")
+    if up != "auto" and UP_ALIASES.get(up, up) not in UP_AXES:
+        raise DataError(f"--up: expected one of {[*UP_AXES, 'y', 'z', 'auto']}, got {up!r}")
+    if units != "auto" and units not in UNITS:
+        raise DataError(f"--units: expected one of {[*UNITS, 'auto']}, got {units!r}")
+
+
+def orient_mesh(mesh: trimesh.Trimesh, o: Orientation) -> trimesh.Trimesh:
+    """Returns a copy of `mesh` rotated so `o.up` is +z, scaled to metres and centred on the floor."""
+    out = mesh.copy()
+    rot = np.eye(4)
+    rot[:3, :3] = up_rotation(o.up)
+    out.apply_transform(rot)
+    out.apply_scale(o.scale)
+    return centre_on_floor(out)
+
+
 def import_mesh(
     path: str | Path,
     category: str,
@@ -164,24 +146,34 @@ def import_mesh(
     name: str | None = None,
     pitch: float = 0.02,
     density: float = 300.0,
+    report: Report | None = None,
 ) -> SceneObject:
-    """Returns a SceneObject from the mesh file `path` (see the module docstring for each step)."""
-    if category not in CATEGORIES:
-        raise DataError(f"--category: expected one of {list(CATEGORIES)}, got {category!r}")
-    if facing != "auto" and facing not in FACINGS:
-        raise DataError(f"--facing: expected one of {[*FACINGS, 'auto']}, got {facing!r}")
-    if up not in ("y", "z", "auto"):
-        raise DataError(f"--up: expected y, z or auto, got {up!r}")
+    """Returns a SceneObject (metres, z up, facing +x) from the mesh file `path` (steps: module docstring).
+
+    `report` receives the one-line orientation choice and, prefixed 'warning:', an implausible-size note.
+    """
+    _check_options(category, units, up, facing)
+    budget = Budget(path)
     mesh = load_mesh(path)
-    scale = unit_scale(mesh, units)
-    mesh.apply_scale(scale)
-    pose = resolve_up(mesh, up, category, pitch)
+    o = infer_orientation(mesh, category, up, units)
+    if report is not None:
+        report(f"{path}: {o.why}")
+        if o.warning:
+            report(f"warning: {path}: {o.warning}")
+    budget.check("orientation")
+    placed = orient_mesh(mesh, o)
+    parts = checked_parts(convex_parts(placed, pitch, budget=budget), path, pitch)
+    pose = _Pose.of(placed, parts)
     if facing != "auto":
         yaw = -FACINGS[facing]
     else:
         yaw = auto_facing(pose) if category in SIT_CATEGORIES or category in LIE_CATEGORIES else 0.0
     if abs(yaw) > 1e-9:
         pose = pose.turned(yaw)
-    params = (("facing_yaw", round(yaw, 6)), ("pitch", pitch), ("unit_scale", scale), ("up", up))
+    budget.check("targets")
+    params = (
+        ("facing_yaw", round(yaw, 6)), ("orient_score", round(o.score, 3)), ("pitch", pitch),
+        ("unit_scale", o.scale), ("units", o.unit), ("up", o.up),
+    )  # fmt: skip
     obj_name = name or Path(path).stem
     return assemble(category, obj_name, pose.parts, pose.mesh, density, params, source=str(path))

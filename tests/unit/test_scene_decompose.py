@@ -7,8 +7,8 @@ import pytest
 import trimesh
 
 from physhsi.errors import DataError
-from physhsi.scene.decompose import convex_parts, greedy_boxes
-from physhsi.scene.importer import centre_on_floor, unit_scale
+from physhsi.scene.decompose import MAX_COMPONENTS, convex_parts, greedy_boxes
+from physhsi.scene.importer import centre_on_floor, checked_parts
 from physhsi.scene.parts import Part, rotate_part_z
 
 
@@ -52,14 +52,28 @@ def _l_prism() -> trimesh.Trimesh:
     return mesh
 
 
-def test_unit_scale_auto_and_explicit() -> None:
-    chair_cm = trimesh.creation.box(extents=[45.0, 50.0, 90.0])
-    assert unit_scale(chair_cm, "auto") == 0.01
-    assert unit_scale(trimesh.creation.box(extents=[450.0, 500.0, 900.0]), "auto") == 0.001
-    assert unit_scale(trimesh.creation.box(extents=[0.45, 0.5, 0.9]), "auto") == 1.0
-    assert unit_scale(chair_cm, "mm") == 0.001
-    with pytest.raises(DataError, match="--units"):
-        unit_scale(chair_cm, "furlong")
+def test_diagonal_sliver_is_not_kept_as_a_hull() -> None:
+    # 0.4 m wide in every bbox axis but only 2 mm thick: MuJoCo rejects such a hull's volume.
+    slab = trimesh.creation.box(extents=[0.6, 0.6, 0.002])
+    slab.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 4, [1, 1, 0]))
+    assert min(slab.extents) > 0.1
+    parts = convex_parts(slab, pitch=0.02)
+    assert parts and all(p.kind == "box" for p in parts)
+
+
+def test_many_components_are_voxelized_together_and_mujoco_misfits_become_boxes() -> None:
+    cubes = [trimesh.creation.box(extents=[0.05] * 3) for _ in range(MAX_COMPONENTS + 10)]
+    for i, c in enumerate(cubes):
+        c.apply_translation([0.06 * (i % 10), 0.06 * (i // 10), 0.0])
+    parts = convex_parts(trimesh.util.concatenate(cubes), pitch=0.025)
+    assert 0 < len(parts) < MAX_COMPONENTS and all(p.kind == "box" for p in parts)
+    # A hull with near-zero volume that slipped through: MuJoCo refuses it, the importer boxes it.
+    flat = Part("mesh", (), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0),
+                np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0], [0.01, 0.01, 1e-12]]), "hull")  # fmt: skip
+    fixed = checked_parts([flat], "x.obj", 0.02)
+    assert [p.kind for p in fixed] == ["box"]
+    with pytest.raises(DataError, match=r"x\.obj: no collision geometry"):
+        checked_parts([], "x.obj", 0.02)
 
 
 def test_centre_on_floor_and_quarter_turn_of_parts() -> None:

@@ -1,0 +1,179 @@
+"""Furniture in any units and axes: box-built chairs / sofas / beds with known seat heights, rotated and
+scaled here, must import upright at their true size; broken meshes fail in one line naming the file."""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from physhsi.cli.main import main
+from physhsi.errors import DataError
+from physhsi.scene.importer import import_mesh
+from physhsi.scene.orient import UNIT_SCALES, up_rotation
+
+SEAT = {"chair": 0.45, "sofa": 0.42, "bed": 0.55}  # true seat / mattress top (m)
+
+
+def _box(lo: tuple[float, float, float], hi: tuple[float, float, float]) -> trimesh.Trimesh:
+    lo_a, hi_a = np.array(lo), np.array(hi)
+    return trimesh.creation.box(
+        extents=hi_a - lo_a, transform=trimesh.transformations.translation_matrix((lo_a + hi_a) / 2)
+    )
+
+
+def chair() -> trimesh.Trimesh:
+    """A 0.50 x 0.46 x 0.90 m chair facing +x: seat top 0.45 m, backrest at -x, four legs."""
+    parts = [_box((-0.25, -0.23, 0.41), (0.25, 0.23, 0.45)), _box((-0.25, -0.23, 0.45), (-0.21, 0.23, 0.90))]
+    parts += [_box((x, y, 0.0), (x + 0.04, y + 0.04, 0.41)) for x in (-0.25, 0.21) for y in (-0.23, 0.19)]
+    return trimesh.util.concatenate(parts)
+
+
+def sofa(length: float = 2.0) -> trimesh.Trimesh:
+    """A 0.90 x `length` x 0.85 m sofa facing +x: base, seat top 0.42 m, backrest at -x, two armrests."""
+    w = length / 2
+    return trimesh.util.concatenate([
+        _box((-0.45, -w, 0.05), (0.45, w, 0.42)), _box((-0.45, -w, 0.42), (-0.25, w, 0.85)),
+        _box((-0.25, -w, 0.42), (0.45, 0.15 - w, 0.62)), _box((-0.25, w - 0.15, 0.42), (0.45, w, 0.62)),
+        *[_box((x, y, 0.0), (x + 0.05, y + 0.05, 0.05)) for x in (-0.45, 0.40) for y in (-w, w - 0.05)],
+    ])  # fmt: skip
+
+
+def bed() -> trimesh.Trimesh:
+    """A 2.10 x 1.40 x 1.00 m bed: frame on legs, mattress top 0.55 m, headboard at -x."""
+    return trimesh.util.concatenate([
+        _box((-1.05, -0.7, 0.15), (1.05, 0.7, 0.35)), _box((-1.0, -0.68, 0.35), (1.05, 0.68, 0.55)),
+        _box((-1.05, -0.7, 0.35), (-1.0, 0.7, 1.0)),
+        *[_box((x, y, 0.0), (x + 0.06, y + 0.06, 0.15)) for x in (-1.05, 0.99) for y in (-0.7, 0.64)],
+    ])  # fmt: skip
+
+
+BUILDERS = {"chair": chair, "sofa": sofa, "bed": bed, "couch": lambda: sofa(3.4)}
+# Inverse of the importer's fix: a file whose up axis is `up` holds R(up)^T applied to the z-up object.
+FACTORS = {**{u: 1 / s for u, s in UNIT_SCALES.items()}, "arbitrary": 0.02}
+
+
+def write(mesh: trimesh.Trimesh, path: Path, up: str, factor: float) -> Path:
+    out = mesh.copy()
+    rot = np.eye(4)
+    rot[:3, :3] = up_rotation(up).T
+    out.apply_transform(rot)
+    out.apply_scale(factor)
+    out.export(path)
+    return path
+
+
+@pytest.mark.parametrize("up", ["+z", "-z", "+y", "-y", "+x", "-x"])
+@pytest.mark.parametrize("unit", list(FACTORS))
+def test_chair_in_any_axis_and_unit_recovers_its_seat(up: str, unit: str, tmp_path: Path) -> None:
+    path = write(chair(), tmp_path / "chair.obj", up, FACTORS[unit])
+    lines: list[str] = []
+    obj = import_mesh(path, "chair", report=lines.append)
+    params = dict(obj.params)
+    assert params["up"] == up, lines
+    assert params["units"] == unit, lines
+    assert obj.targets.seat_height == pytest.approx(SEAT["chair"], abs=0.03)
+    assert obj.size[2] == pytest.approx(0.90, abs=0.02)
+    assert lines[0].startswith(f"{path}: up={up} (score ") and not any("warning" in ln for ln in lines)
+
+
+@pytest.mark.parametrize(("category", "up", "unit"), [("sofa", "+z", "cm"), ("sofa", "+y", "inch"),
+                         ("sofa", "-x", "mm"), ("couch", "+z", "cm"), ("couch", "-y", "inch"), ("bed", "+y", "cm"), ("bed", "+z", "m"), ("bed", "-y", "mm")])  # fmt: skip
+def test_sofa_and_bed_come_out_upright(category: str, up: str, unit: str, tmp_path: Path) -> None:
+    path = write(BUILDERS[category](), tmp_path / f"{category}.obj", up, FACTORS[unit])
+    kind = "sofa" if category == "couch" else category  # a 3.4 m long sofa, like the report's
+    obj = import_mesh(path, kind)
+    assert (dict(obj.params)["up"], dict(obj.params)["units"]) == (up, unit)
+    hip = obj.targets.lie_hip
+    assert hip is not None  # both can be lain on
+    surface = obj.targets.seat_height if kind == "sofa" else hip[2] - 0.1  # hip target: 0.1 m above
+    assert surface == pytest.approx(SEAT[kind], abs=0.03)
+    assert max(obj.size[:2]) == pytest.approx({"sofa": 2.0, "couch": 3.4, "bed": 2.1}[category], abs=0.03)
+
+
+def test_arbitrary_units_print_the_scale_and_overrides_win(tmp_path: Path) -> None:
+    path = write(chair(), tmp_path / "chair.obj", "+y", 20.0)  # 18 units tall, as the report
+    lines: list[str] = []
+    obj = import_mesh(path, "chair", report=lines.append)
+    assert "up=+y" in lines[0] and "units=arbitrary -> scaled x0.05 to a 0.90 m tall chair" in lines[0]
+    assert obj.targets.seat_height == pytest.approx(0.45, abs=0.03)
+    forced = import_mesh(path, "chair", units="cm", up="+y", report=lines.append)
+    assert forced.size[2] == pytest.approx(0.18, abs=0.01)
+    assert lines[-1].startswith(f"warning: {path}: implausible size or pose for a chair")
+    assert "--units" in lines[-1]
+
+
+def test_polygon_soup_with_holes_imports_in_seconds(tmp_path: Path) -> None:
+    """Unmerged jittered triangles (every one its own component), 3 % of faces missing, random winding."""
+    src = chair().subdivide().subdivide().subdivide()
+    rng = np.random.default_rng(0)
+    tris = src.triangles[rng.random(len(src.faces)) > 0.03]  # holes: not watertight
+    flip = rng.random(len(tris)) < 0.5
+    tris[flip] = tris[flip][:, ::-1]
+    tris += rng.normal(0.0, 1e-5, tris.shape)  # corners no longer coincide: no vertex merging helps
+    assert len(tris) > 4000
+    soup = trimesh.Trimesh(
+        tris.reshape(-1, 3) * 100.0, np.arange(len(tris) * 3).reshape(-1, 3), process=False
+    )
+    path = tmp_path / "soup.obj"
+    soup.export(path)
+    start = time.monotonic()
+    obj = import_mesh(path, "chair")
+    assert time.monotonic() - start < 20.0
+    assert obj.targets.seat_height == pytest.approx(0.45, abs=0.03)
+    assert obj.mass > 0
+
+
+def _write_raw(path: Path, verts: list[list[float]], faces: list[list[int]]) -> Path:
+    lines = [f"v {x} {y} {z}" for x, y, z in verts] + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.parametrize(
+    ("case", "match"),
+    [("triangle", "mesh is flat"), ("nan", "non-finite"), ("tiny", "implausible mesh size"),
+     ("huge", "implausible mesh size"), ("empty", "no faces")],
+)  # fmt: skip
+def test_broken_meshes_fail_in_one_line_naming_the_file(case: str, match: str, tmp_path: Path) -> None:
+    cube = trimesh.creation.box(extents=[0.5, 0.5, 0.9])
+    path = tmp_path / f"{case}.obj"
+    if case == "triangle":
+        _write_raw(path, [[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
+    elif case == "nan":
+        verts = cube.vertices.tolist()
+        verts[3][1] = math.nan
+        _write_raw(path, verts, cube.faces.tolist())
+    elif case in ("tiny", "huge"):
+        _write_raw(path, (cube.vertices * (1e-9 if case == "tiny" else 1e30)).tolist(), cube.faces.tolist())
+    else:
+        path.write_text("# nothing\n")
+    with pytest.raises(DataError) as err:
+        import_mesh(path, "chair")
+    msg = str(err.value)
+    assert msg.startswith(str(path)) and match in msg and "\n" not in msg
+
+
+def test_time_budget_stops_with_a_clear_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import physhsi.scene.meshcheck as mc
+
+    monkeypatch.setattr(mc, "IMPORT_BUDGET_S", 0.0)
+    monkeypatch.setattr(mc.Budget.__init__, "__defaults__", (0.0,))
+    path = write(chair(), tmp_path / "chair.obj", "+z", 1.0)
+    with pytest.raises(DataError, match=r"chair\.obj: import exceeded its 0 s budget during"):
+        import_mesh(path, "chair")
+
+
+def test_cli_import_prints_the_choice(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = write(sofa(), tmp_path / "couch.obj", "+z", 100.0)
+    out = tmp_path / "couch"
+    assert main(["objects", "import", str(path), "--category", "sofa", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "up=+z" in text and "units=cm" in text and "wrote" in text
+    with pytest.raises(SystemExit):
+        main(["objects", "import", str(path), "--category", "sofa", "--up", "+w", "--out", str(out)])
+    assert "--up" in capsys.readouterr().err
