@@ -65,7 +65,9 @@ def test_many_components_are_voxelized_together_and_mujoco_misfits_become_boxes(
     cubes = [trimesh.creation.box(extents=[0.05] * 3) for _ in range(MAX_COMPONENTS + 10)]
     for i, c in enumerate(cubes):
         c.apply_translation([0.06 * (i % 10), 0.06 * (i // 10), 0.0])
-    parts = convex_parts(trimesh.util.concatenate(cubes), pitch=0.025)
+    merged = trimesh.util.concatenate(cubes)
+    assert isinstance(merged, trimesh.Trimesh)
+    parts = convex_parts(merged, pitch=0.025)
     assert 0 < len(parts) < MAX_COMPONENTS and all(p.kind == "box" for p in parts)
     # A hull with near-zero volume that slipped through: MuJoCo refuses it, the importer boxes it.
     flat = Part("mesh", (), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0),
