@@ -4,8 +4,9 @@ Every candidate (up in +-x, +-y, +-z) x (unit in m, cm, mm, inch, or `arbitrary`
 is the category's typical height) gets a penalty, a sum of log-ratios and fixed costs (0 = perfect):
 
 * size: how far the height and the longest horizontal extent fall outside the category's range (`PRIORS`);
-* support surface: the height of the largest horizontal surface (faces within ~25 deg of horizontal,
-  binned by height, bottom 10 % ignored) against the category's seat / mattress / top range;
+* support surface: the height of the largest surface seen from above (the highest surface sample in
+  each of 32 x 32 footprint columns; the most common height above the bottom 10 %) against the
+  category's seat / mattress / top range;
 * ground contact: the surface centroid must project inside the convex hull of the lowest vertices (an
   upside-down chair stands on the edge of its backrest and would fall), else `UNSTABLE`;
 * symmetry: furniture is mirror symmetric about a vertical plane; on its side that plane is horizontal.
@@ -93,21 +94,27 @@ class _AxisEvidence:
     asymmetry: float
 
 
-def _support_surface(verts: np.ndarray, mesh: trimesh.Trimesh, height: float) -> float | None:
-    """Returns the height fraction of the largest horizontal surface above the bottom 10 %, or None.
+def _top_surface(samples: np.ndarray, height: float, cells: int = 32) -> float | None:
+    """Returns the height fraction of the largest surface seen from above, or None.
 
-    `mesh` is already rotated (up = +z) and `verts` are its vertices with the floor at z = 0."""
-    horiz = np.abs(mesh.face_normals[:, 2]) > 0.9  # both senses: polygon soups have unreliable winding
-    if not horiz.any() or height <= 0:
+    `samples` [N, 3] are surface points with up = +z and the floor at z = 0. The footprint is split into
+    `cells` x `cells` columns; each column's highest sample is what a top-down view sees (undersides and
+    normals do not matter, so open or badly wound meshes work). The most common of those heights above
+    the bottom 10 % (bins of 1/30 of the height) is the seat, mattress or top.
+    """
+    if height <= 0:
         return None
-    z = verts[mesh.faces[horiz]].mean(axis=1)[:, 2] / height
-    area = mesh.area_faces[horiz]
-    keep = z > 0.1
-    if not keep.any():
+    xy = samples[:, :2]
+    lo, span = xy.min(axis=0), np.maximum(np.ptp(xy, axis=0), 1e-12)
+    ij = np.minimum((((xy - lo) / span) * cells).astype(int), cells - 1)
+    top = np.full(cells * cells, -np.inf)
+    np.maximum.at(top, ij[:, 0] * cells + ij[:, 1], samples[:, 2] / height)
+    top = top[np.isfinite(top) & (top > 0.1)]
+    if len(top) == 0:
         return None
-    hist, edges = np.histogram(z[keep], bins=50, range=(0.0, 1.0), weights=area[keep])
+    hist, edges = np.histogram(top, bins=30, range=(0.0, 1.0 + 1e-9))
     k = int(np.argmax(hist))
-    return float((edges[k] + edges[k + 1]) / 2)
+    return float(np.median(top[(top >= edges[k]) & (top <= edges[k + 1])]))
 
 
 def _stable(verts: np.ndarray, centroid: np.ndarray, height: float) -> bool:
@@ -150,14 +157,14 @@ def _evidence(mesh: trimesh.Trimesh, up: str, samples: np.ndarray) -> _AxisEvide
     verts = mesh.vertices @ rot.T
     lo, hi = verts.min(axis=0), verts.max(axis=0)
     height = float(hi[2] - lo[2])
-    rotated = trimesh.Trimesh(verts - [0, 0, lo[2]], mesh.faces, process=False)
+    up_samples = samples @ rot.T
     centroid = (mesh.triangles_center * mesh.area_faces[:, None]).sum(axis=0) / max(mesh.area, 1e-300)
     return _AxisEvidence(
         height=height,
         length=float(max(hi[0] - lo[0], hi[1] - lo[1])),
-        surface_frac=_support_surface(rotated.vertices, rotated, height),
+        surface_frac=_top_surface(up_samples - [0.0, 0.0, lo[2]], height),
         stable=_stable(verts, centroid @ rot.T, height),
-        asymmetry=_asymmetry(samples @ rot.T),
+        asymmetry=_asymmetry(up_samples[::4]),
     )
 
 
@@ -206,7 +213,7 @@ def infer_orientation(
     prior = PRIORS[category]
     ups = UP_AXES if up == "auto" else (UP_ALIASES.get(up, up),)
     unit_list = UNITS if units == "auto" else (units,)
-    samples, _ = trimesh.sample.sample_surface(mesh, 1200, seed=0)
+    samples, _ = trimesh.sample.sample_surface(mesh, 6000, seed=0)
     best: tuple[float, str, str, float, list[str]] | None = None
     for u in ups:
         ev = _evidence(mesh, u, np.asarray(samples))

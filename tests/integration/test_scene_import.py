@@ -146,3 +146,25 @@ def test_box_mesh_import_gets_grasp_sides(shared_data: Path) -> None:
     pts = np.asarray(box.targets.grasp_points)
     np.testing.assert_allclose(pts, [[0, 0.25, 0.35], [0, -0.25, 0.35]], atol=1e-3)
     assert box.targets.sit[2] == pytest.approx(0.8, abs=0.01)  # type: ignore[index]  # top 0.7 + 0.1, as config.json
+
+
+ORIENT_CASES = [(m, c) for m, c, _ in SEATS] + [
+    ("aws_Bed_01_collision_m.obj", "bed"), ("aws_Bed_01_visual_m.obj", "bed"),
+    ("aws_ChairD_01_visual_m.obj", "chair"), ("aws_Sofa_01_visual_m.obj", "sofa"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("mesh", "category"), ORIENT_CASES, ids=[c[0][4:-6] for c in ORIENT_CASES])
+def test_real_meshes_in_every_axis_and_unit_are_recognised(
+    shared_data: Path, mesh: str, category: str
+) -> None:
+    from physhsi.scene.meshcheck import load_mesh
+    from physhsi.scene.orient import UNIT_SCALES, infer_orientation, up_rotation
+
+    base = load_mesh(furniture(shared_data, mesh))
+    for up in ("+z", "-z", "+y", "-y", "+x", "-x"):
+        for unit, scale in UNIT_SCALES.items():
+            m = base.copy()
+            m.vertices = (base.vertices @ up_rotation(up)) / scale  # the file the importer must undo
+            o = infer_orientation(m, category)
+            assert (o.up, o.unit, o.warning) == (up, unit, None), f"{up} {unit}: {o.why}"
