@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from physhsi.cli.common import add_config_arguments, config_from_args
@@ -88,12 +89,17 @@ def _preview(args: argparse.Namespace) -> int:
     return 0
 
 
+def _report(line: str) -> None:
+    """Prints an import note: the orientation choice to stdout, warnings to stderr."""
+    print(line, file=sys.stderr if line.startswith("warning:") else sys.stdout)
+
+
 def _import(args: argparse.Namespace) -> int:
     from physhsi.scene.importer import import_mesh
     from physhsi.scene.io import save_object
 
     obj = import_mesh(
-        args.mesh, args.category, args.units, args.up, args.facing, args.name, args.pitch, report=print
+        args.mesh, args.category, args.units, args.up, args.facing, args.name, args.pitch, report=_report
     )
     out = Path(args.out) if args.out else Path("objects") / obj.name
     save_object(obj, out)

@@ -54,9 +54,10 @@ def rig(names: dict[str, str], extras: dict[str, tuple[str, float]]) -> list[Joi
     return joints
 
 
-def _motion() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Returns (root_pos [T, 3], root_quat [T, 4], dof_pos [T, 28]): smooth, inside the limits."""
-    t = np.arange(T) / FPS
+def _motion(fps: float = FPS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Returns (root_pos [T, 3], root_quat [T, 4], dof_pos [T, 28]) sampled at `fps`: smooth, inside the
+    limits."""
+    t = np.arange(T) / fps
     rng = np.random.default_rng(3)
     centre = np.clip(0.0, C.DOF_LOWER + 0.35, C.DOF_UPPER - 0.35)
     dof = centre + 0.3 * np.sin(2 * np.pi * 0.8 * t[:, None] + rng.uniform(0, 6, C.NUM_DOFS))
@@ -75,10 +76,14 @@ def _euler(q: np.ndarray, order: str) -> np.ndarray:
     return Rotation.from_matrix(mats).as_euler(order.upper(), degrees=True)
 
 
-def write_bvh(path: Path, joints: list[Joint], orders: list[str], units: float, sep: str = " ") -> Path:
+def write_bvh(
+    path: Path, joints: list[Joint], orders: list[str], units: float, sep: str = " ", fps: float = FPS,
+    shout: bool = False,
+) -> Path:  # fmt: skip
     """Writes the `_motion()` of `joints` as a y-up BVH (file units = metres x `units`); joint k rotates in
-    `orders[k % len]` (e.g. 'ZXY'). The root gets a non-zero offset, subtracted from its positions."""
-    root_pos, root_quat, dof = _motion()
+    `orders[k % len]` (e.g. 'ZXY'). The root gets a non-zero offset, subtracted from its positions;
+    `shout` writes channel names in capitals and a blank line after MOTION, as some exporters do."""
+    root_pos, root_quat, dof = _motion(fps)
     local = sk.dofs_to_local_quats(dof)
     local[:, 0] = root_quat
     root_off = np.array([0.3, -0.1, 0.5])
@@ -93,7 +98,7 @@ def write_bvh(path: Path, joints: list[Joint], orders: list[str], units: float, 
         lines.append(f"{pad}{'ROOT' if k == 0 else 'JOINT'} {j.name}")
         lines.append(f"{pad}{{")
         lines.append(f"{pad}{sep}OFFSET{sep}" + sep.join(f"{v:.6f}" for v in off))
-        rot = [f"{a}rotation" for a in order]
+        rot = [f"{a}ROTATION" if shout else f"{a}rotation" for a in order]
         chans = ["Xposition", "Yposition", "Zposition", *rot] if k == 0 else rot
         lines.append(f"{pad}{sep}CHANNELS {len(chans)} " + " ".join(chans))
         q = local[:, C.BODY_INDEX[j.body]] if j.body else geo.quat_identity((T,))
@@ -110,7 +115,7 @@ def write_bvh(path: Path, joints: list[Joint], orders: list[str], units: float, 
 
     emit(0, 0)
     frames = np.concatenate(cols, axis=1)
-    lines += ["MOTION", f"Frames:{sep}{T}", f"Frame Time:{sep}{1 / FPS:.7f}"]
+    lines += ["MOTION", *([""] if shout else []), f"Frames:{sep}{T}", f"Frame Time:{sep}{1 / fps:.7f}"]
     lines += [" ".join(f"{v:.6f}" for v in row) for row in frames]
     path.write_text("\n".join(lines) + "\n")
     return path
@@ -159,18 +164,26 @@ UNITS = {"mixamo_prefixed": 100.0, "mixamo": 100.0, "cmu": 1 / 0.056444, "plain"
          "unreal": 100.0}  # fmt: skip
 
 
+RATES = {"mixamo_prefixed": 30.0, "mixamo": 24.0, "cmu": 120.0, "plain": 30.0, "poser": 60.0, "unreal": 30.0}
+
+
 @pytest.mark.parametrize("rig_name", list(RIGS))
 def test_rig_round_trips_to_the_joint_angles_it_holds(rig_name: str, tmp_path: Path) -> None:
     names, extras, how = RIGS[rig_name]
     sep = "\t" if rig_name in ("plain", "unreal") else " "
-    path = write_bvh(tmp_path / f"{rig_name}.bvh", rig(names, extras), ORDERS[rig_name], UNITS[rig_name], sep)
+    fps = RATES[rig_name]
+    joints = rig(names, extras)
+    path = write_bvh(
+        tmp_path / f"{rig_name}.bvh", joints, ORDERS[rig_name], UNITS[rig_name], sep, fps, rig_name == "poser"
+    )
     lines: list[str] = []
     clip = import_bvh(path, report=lines.append)
     assert len(lines) == 1 and f"mapping {how}:" in lines[0] and f"pelvis={names['pelvis']}" in lines[0]
-    assert clip.fps == FPS and clip.num_frames == T
-    root_pos, root_quat, dof = _motion()
-    # Interior frames: the 20 ms smoothing (0.6 frames at 30 Hz) barely touches a 0.8 Hz motion.
-    err = np.abs(clip.dof_pos - dof)[2:-2]
+    assert clip.fps == fps and clip.num_frames == T
+    root_pos, root_quat, dof = _motion(fps)
+    # Interior frames (the 20 ms smoothing pads the ends): it barely touches a 0.8 Hz motion.
+    trim = int(np.ceil(3 * 0.02 * fps)) + 1
+    err = np.abs(clip.dof_pos - dof)[trim:-trim]
     worst = C.DOF_NAMES[int(np.argmax(err.max(axis=0)))]
     assert err.max() < 0.03, f"{rig_name}: max DoF error {err.max():.3f} rad at {worst}"
     dots = np.abs(np.sum(clip.root_quat * root_quat, axis=-1))

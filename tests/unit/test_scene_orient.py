@@ -180,6 +180,12 @@ def test_cli_import_prints_the_choice(tmp_path: Path, capsys: pytest.CaptureFixt
     assert main(["objects", "import", str(path), "--category", "sofa", "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "up=+z" in text and "units=cm" in text and "wrote" in text
+    tiny = write(sofa(), tmp_path / "tiny.obj", "+z", 0.1)  # 9 cm tall in "m": warns on stderr
+    assert (
+        main(["objects", "import", str(tiny), "--category", "sofa", "--units", "m", "--out", str(out)]) == 0
+    )
+    err = capsys.readouterr().err
+    assert err.startswith(f"warning: {tiny}: implausible size or pose for a sofa") and err.count("\n") == 1
     with pytest.raises(SystemExit):
         main(["objects", "import", str(path), "--category", "sofa", "--up", "+w", "--out", str(out)])
     assert "--up" in capsys.readouterr().err
