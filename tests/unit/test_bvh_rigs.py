@@ -233,3 +233,14 @@ def test_cli_prints_the_mapping_chosen(tmp_path: Path, capsys: pytest.CaptureFix
 )  # fmt: skip
 def test_joint_names_split_into_side_and_key(name: str, side: str | None, key: str) -> None:
     assert name_side(name) == side and name_key(name) == key
+
+
+def test_bad_scale_and_unguessable_units_name_the_problem(tmp_path: Path) -> None:
+    names, extras, _ = RIGS["plain"]
+    path = write_bvh(tmp_path / "giant.bvh", rig(names, extras), ["XYZ"], 1e5)  # legs 85 km long
+    with pytest.raises(DataError, match=r"giant\.bvh: cannot guess the BVH unit scale .*pass --scale"):
+        import_bvh(path)
+    with pytest.raises(DataError, match=r"--scale: expected 'auto' or a positive number"):
+        import_bvh(path, scale="big")
+    clip = import_bvh(path, scale=1e-5)
+    assert clip.num_frames == T

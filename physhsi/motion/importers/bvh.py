@@ -126,6 +126,24 @@ def _rest_positions(bvh: BvhData) -> np.ndarray:
     return chain_fk(np.zeros(3), ident[0], ident, bvh.offsets, bvh.parents)[0]
 
 
+def _scale(bvh: BvhData, mapping: dict[str, str], scale: float | str, where: str) -> float:
+    """Returns file units -> metres: `scale` itself, or the guess from the leg length when 'auto'."""
+    if scale == "auto":
+        try:
+            return _guess_scale(bvh, mapping)
+        except DataError as exc:
+            raise DataError(f"{where}: {exc}") from None
+    try:
+        value = float(scale)
+    except (TypeError, ValueError):
+        value = float("nan")
+    if not value > 0 or value == float("inf"):
+        raise DataError(
+            f"--scale: expected 'auto' or a positive number of metres per file unit, got {scale!r}"
+        )
+    return value
+
+
 def _guess_scale(bvh: BvhData, mapping: dict[str, str]) -> float:
     """Returns file units -> metres from the left leg length (about 0.85 m for an adult)."""
     rest = _rest_positions(bvh)
@@ -201,7 +219,7 @@ def import_bvh(
             raise DataError(f"{path}: mapping names unknown joint '{joint}' (for our '{body}')")
     if report is not None:
         report(f"{path}: {describe(how, mapping)}")
-    s = _guess_scale(bvh, mapping) if scale == "auto" else float(scale)
+    s = _scale(bvh, mapping, scale, str(path))
     drop = _is_tpose_frame(bvh) if drop_tpose == "auto" else bool(drop_tpose)
     src = to_source(bvh, str(path), s, up_axis, drop)
     return retarget(src, mapping, name or Path(path).stem)
