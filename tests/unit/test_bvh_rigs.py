@@ -123,6 +123,7 @@ def write_bvh(
 
 _MIXAMO_LIMBS = {"upper_arm": "Arm", "lower_arm": "ForeArm", "hand": "Hand", "thigh": "UpLeg", "shin": "Leg", "foot": "Foot"}  # fmt: skip
 _POSER_LIMBS = {"upper_arm": "Shldr", "lower_arm": "ForeArm", "hand": "Hand", "thigh": "Thigh", "shin": "Shin", "foot": "Foot"}  # fmt: skip
+_BLENDER_LIMBS = {"upper_arm": "upper_arm", "lower_arm": "forearm", "hand": "hand", "thigh": "thigh", "shin": "shin", "foot": "foot"}  # fmt: skip
 _UNREAL_LIMBS = {"upper_arm": "upperarm", "lower_arm": "lowerarm", "hand": "hand", "thigh": "thigh", "shin": "calf", "foot": "foot"}  # fmt: skip
 
 
@@ -132,7 +133,12 @@ def _named(
     out = {"pelvis": pelvis, "torso": torso, "head": head}
     for side, (lp, sp) in {"left": ("Left", "l"), "right": ("Right", "r")}.items():
         for b, j in limbs.items():
-            out[f"{side}_{b}"] = {"prefix": lp + j, "short": sp + j, "suffix": f"{j}_{sp}"}[style]
+            out[f"{side}_{b}"] = {
+                "prefix": lp + j,
+                "short": sp + j,
+                "suffix": f"{j}_{sp}",
+                "dot": f"DEF-{j}.{sp.upper()}",
+            }[style]
     return out
 
 
@@ -157,14 +163,19 @@ RIGS = {
     "unreal": (_named("pelvis", "spine_03", "head", _UNREAL_LIMBS, "suffix"),
                {"spine_01": ("spine_03", 0.5), "neck_01": ("head", 0.5), "clavicle_l": ("upperarm_l", 0.3),
                 "clavicle_r": ("upperarm_r", 0.3)}, "auto"),
+    # Blender / Rigify deform bones: 'DEF-' prefix, '.L' / '.R' suffixes, the hips bone named 'spine'.
+    "blender": (_named("DEF-spine", "DEF-spine.003", "DEF-head", _BLENDER_LIMBS, "dot"),
+                {"DEF-spine.001": ("DEF-spine.003", 0.5), "DEF-shoulder.L": ("DEF-upper_arm.L", 0.3),
+                 "DEF-shoulder.R": ("DEF-upper_arm.R", 0.3)}, "auto"),
 }  # fmt: skip
 ORDERS = {"mixamo_prefixed": ["ZXY"], "mixamo": ["ZYX", "XYZ"], "cmu": ["ZYX"], "plain": ["XYZ"],
-          "poser": ["YXZ", "ZXY", "XZY"], "unreal": ["YZX", "ZYX", "XYZ", "ZXY"]}  # fmt: skip
+          "poser": ["YXZ", "ZXY", "XZY"], "unreal": ["YZX", "ZYX", "XYZ", "ZXY"], "blender": ["XZY", "YXZ"]}  # fmt: skip
 UNITS = {"mixamo_prefixed": 100.0, "mixamo": 100.0, "cmu": 1 / 0.056444, "plain": 1.0, "poser": 1 / 0.0254,
-         "unreal": 100.0}  # fmt: skip
+         "unreal": 100.0, "blender": 1.0}  # fmt: skip
 
 
-RATES = {"mixamo_prefixed": 30.0, "mixamo": 24.0, "cmu": 120.0, "plain": 30.0, "poser": 60.0, "unreal": 30.0}
+RATES = {"mixamo_prefixed": 30.0, "mixamo": 24.0, "cmu": 120.0, "plain": 30.0, "poser": 60.0, "unreal": 30.0,
+         "blender": 25.0}  # fmt: skip
 
 
 @pytest.mark.parametrize("rig_name", list(RIGS))
