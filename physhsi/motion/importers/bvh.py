@@ -85,10 +85,7 @@ def parse_bvh(path: str | Path) -> BvhData:
                 break
         while i < len(lines) and not lines[i].strip():
             i += 1
-        n_frames = int(lines[i].split(":")[1])
-        frame_time = float(lines[i + 1].split(":")[1])
-        rows = [ln.split() for ln in lines[i + 2 :] if ln.strip()][:n_frames]
-        frames = np.array(rows, dtype=np.float64)
+        n_frames, frame_time, frames = _read_motion(lines, i)
     except (IndexError, ValueError) as exc:
         raise DataError(f"{path}: malformed BVH near line {i + 1} ({exc})") from exc
     n_chan = sum(len(c) for c in channels)
@@ -96,9 +93,18 @@ def parse_bvh(path: str | Path) -> BvhData:
         raise DataError(
             f"{path}: field 'MOTION' has {frames.shape} values, expected {n_frames} x {n_chan} channels"
         )
-    if frame_time <= 0:
-        raise DataError(f"{path}: field 'Frame Time' must be > 0, got {frame_time}")
+    if not 0 < frame_time < np.inf:
+        raise DataError(f"{path}: field 'Frame Time' must be a positive number of seconds, got {frame_time}")
     return BvhData(tuple(names), tuple(parents), np.array(offsets), tuple(channels), frames, frame_time)
+
+
+def _read_motion(lines: list[str], i: int) -> tuple[int, float, np.ndarray]:
+    """Returns (frame count, frame time s, channel values [T, C]) of the MOTION section whose 'Frames:'
+    line is `lines[i]`; raises IndexError / ValueError on malformed text (the caller names the line)."""
+    n_frames = int(lines[i].split(":")[1])
+    frame_time = float(lines[i + 1].split(":")[1])
+    rows = [ln.split() for ln in lines[i + 2 :] if ln.strip()][:n_frames]
+    return n_frames, frame_time, np.array(rows, dtype=np.float64)
 
 
 def _is_tpose_frame(bvh: BvhData) -> bool:
