@@ -42,6 +42,8 @@ class TrainOptions:
     learner: str | None = None  # attach to a running learner at HOST:PORT instead of starting one
     eval_every_s: float | None = None  # evaluate the newest checkpoint this often (paper protocol)
     eval_trials: int = 16
+    eval_seconds: float = 20.0  # episode length of a periodic evaluation (the paper's limit)
+    eval_preview: bool = True  # render a short clip after each periodic evaluation (dashboard preview)
 
 
 @dataclass
@@ -296,8 +298,11 @@ def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) 
         )
         pool = ActorPool(RolloutActor, (cfg, worker), max_restarts=cfg.actors.max_restarts)
         if opts.eval_every_s and isinstance(learner, LocalLearner):
-            report = learner.service.tracker.eval_result
-            evaluator = PeriodicEval(cfg, opts.eval_every_s, opts.eval_trials, report).start()
+            service = learner.service
+            evaluator = PeriodicEval(
+                cfg, opts.eval_every_s, opts.eval_trials, service.tracker.eval_result, opts.eval_seconds,
+                preview=service.previews.add if opts.eval_preview else None,
+            ).start()  # fmt: skip
         offset = RunOffset.from_row(metrics.last_row()) if opts.resume else RunOffset()
         fresh_s = min(3 * cfg.actors.heartbeat_seconds, cfg.actors.stale_after_seconds)
         _supervise(

@@ -2,6 +2,9 @@
 
 Runs in a background thread of the driver, in-process (no Ray), at low cost: `trials` held-out trials every
 `every_s` seconds, reported to the learner's status (dashboard `eval` chart) and the run's metrics.csv.
+With `preview` set, it then renders a short tiled clip of a few trials (`physhsi.evaluation.preview`) in
+this same thread, so the rollout actors never render, and hands it over in-process (the dashboard's
+"policy preview", stored by `learner.service.previews`).
 """
 
 from __future__ import annotations
@@ -10,14 +13,23 @@ import logging
 import threading
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from physhsi.config import Config
 
+if TYPE_CHECKING:
+    from physhsi.evaluation.preview import PreviewClip
+    from physhsi.models import PolicyState
+
 log = logging.getLogger(__name__)
+PreviewFn = Callable[["PreviewClip", int, str], object]  # (clip, weight version, checkpoint path)
+PREVIEW_EPISODES = 4  # 2 x 2 tiles
+PREVIEW_SECONDS = 4.0  # of each episode: 40 frames at 10 fps
 
 
 class PeriodicEval:
-    """Evaluates the newest checkpoint of `run_dir` every `every_s` seconds; `report(rate, trials)` gets it."""
+    """Evaluates the newest checkpoint of `run_dir` every `every_s` seconds; `report(rate, trials)` gets it,
+    then `preview(clip, weight_version, checkpoint)` a clip of the first `PREVIEW_EPISODES` trials."""
 
     def __init__(
         self,
@@ -26,9 +38,14 @@ class PeriodicEval:
         trials: int,
         report: Callable[[float, int], None],
         seconds: float = 20.0,
+        preview: PreviewFn | None = None,
+        preview_seconds: float = PREVIEW_SECONDS,
     ) -> None:
         self.cfg, self.every_s, self.trials, self.report, self.seconds = cfg, every_s, trials, report, seconds
+        self.preview, self.preview_seconds = preview, min(preview_seconds, seconds)
         self.results: list[tuple[str, float]] = []  # (checkpoint, success rate)
+        self.previews = 0  # clips handed to `preview`
+        self._templates: list[Any] | None = None  # the preview's compiled scenes, built once per run
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="periodic-eval", daemon=True)
 
@@ -69,7 +86,25 @@ class PeriodicEval:
             "periodic eval of %s: success %.3f, fall rate %.3f, survival %.1f s over %d trials",
             path.name, rate, summary["fall_rate"], summary["survival_s"], self.trials,
         )  # fmt: skip
+        if self.preview is not None:
+            self._make_preview(loaded.state, path)
         return rate
+
+    def _make_preview(self, state: PolicyState, path: Path) -> None:
+        """Renders and hands over the preview of `state`; a failure (no offscreen GL, say) is logged only:
+        the evaluation result was already reported."""
+        from physhsi.evaluation.preview import PreviewSpec, preview_templates, render_preview
+
+        assert self.preview is not None
+        try:
+            spec = PreviewSpec(self.cfg.task.name, PREVIEW_EPISODES, self.preview_seconds)
+            if self._templates is None:
+                self._templates = preview_templates(self.cfg, spec)
+            clip = render_preview(self.cfg, state, spec, self._templates)
+            self.preview(clip, int(state.version), str(path))
+            self.previews += 1
+        except Exception as exc:  # e.g. MUJOCO_GL unset on a headless host: training goes on without it
+            log.warning("periodic eval: no preview of %s: %s: %s", path.name, type(exc).__name__, exc)
 
     def _run(self) -> None:
         while not self._stop.wait(self.every_s):

@@ -6,6 +6,7 @@ import logging
 import time
 from concurrent import futures
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
 import grpc
@@ -15,6 +16,7 @@ from learner.service.control import ControlState, RedisControlMirror
 from learner.service.health import NOT_SERVING, HealthServicer
 from learner.service.ingest import IngestLimits, IngestPipeline
 from learner.service.limits import ConcurrencyLimits, StreamBudget
+from learner.service.previews import PreviewStore
 from learner.service.servicer import LearnerServicer, ServicerSettings
 from learner.service.stats import StatusTracker, build_status
 from learner.service.status_http import StatusHTTPServer
@@ -103,6 +105,8 @@ class LearnerService:
         self.options = o = options
         self.core = core
         self.tracker = StatusTracker(weight_version=lambda: self.hub.version)
+        # the periodic evaluation adds its previews here (in-process, like tracker.eval_result)
+        self.previews = PreviewStore(Path(o.run_dir) / "previews" if o.run_dir else None)
         self.hub = WeightHub()
         sinks: list[WeightSink] = [self.hub]
         if o.run_dir:
@@ -233,7 +237,7 @@ class LearnerService:
             try:
                 self._http = StatusHTTPServer(
                     self.options.bind, self.options.status_port, self.status, self.healthy,
-                    self.options.token, history=self.tracker.history,
+                    self.options.token, history=self.tracker.history, previews=self.previews,
                 ).start()  # fmt: skip
             except OSError as exc:
                 self.stop()

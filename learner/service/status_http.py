@@ -1,11 +1,13 @@
-"""The learner's HTTP status endpoint: GET / (dashboard), /status (JSON), /history, /metrics, /healthz.
+"""The learner's HTTP status endpoint: GET / (dashboard), /status (JSON), /history, /metrics, /healthz,
+/previews (the policy previews' metadata, newest first) and /previews/ID (one preview's animated WebP).
 
 A stdlib ThreadingHTTPServer in a daemon thread: a few read-only routes do not need an ASGI stack, and it
 starts and stops synchronously, which keeps port-0 binding and shutdown in tests simple.
 
 `/` is a static page without data (physhsi/data/dashboard.html) and `/healthz` a liveness probe, so both
-stay open; the data routes need the bearer token when one is configured. The page sends the token it was
-opened with (`/?token=...`) as an Authorization header.
+stay open; the data routes (previews included) need the bearer token when one is configured. The page
+sends the token it was opened with (`/?token=...`) as an Authorization header, and fetches a preview's
+clip the same way, showing it from a blob: URL (hence `img-src blob:`), so no token goes into an address.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from prometheus_client import CollectorRegistry, generate_latest
 from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily, Metric
 
 from learner.service.auth import token_matches
+from learner.service.previews import PreviewStore
 from physhsi.errors import PhyshsiError
 
 log = logging.getLogger(__name__)
@@ -37,11 +40,14 @@ DASHBOARD = "data/dashboard.html"  # inside the physhsi package (package data)
 # no-referrer policy keeps a ?token= in the address out of any Referer header.
 _PAGE_HEADERS = {
     "Content-Security-Policy": "default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; "
-    "connect-src 'self'; img-src 'self' data:",
+    "connect-src 'self'; img-src 'self' data: blob:",
     "Referrer-Policy": "no-referrer",
     "X-Content-Type-Options": "nosniff",
     "Cache-Control": "no-cache",
 }
+
+# A preview's clip never changes once made (a new one gets a new ID), but it is still private data.
+_MEDIA_HEADERS = {"Cache-Control": "private, max-age=3600", "X-Content-Type-Options": "nosniff"}
 
 
 def dashboard_html() -> bytes:
@@ -147,6 +153,7 @@ class StatusHTTPServer:
     """Serves the routes on (host, port) in a background thread; port 0 picks a free port.
 
     `history` returns the GET /history points (oldest first); without it /history is an empty list.
+    `previews` holds the policy previews behind /previews (without it the list is empty).
     `request_timeout_s` bounds each connection: a client that has not sent its whole request and read the
     answer within that many seconds is disconnected (idle and slowloris connections would otherwise hold
     a thread each, forever).
@@ -161,10 +168,12 @@ class StatusHTTPServer:
         token: str = "",
         history: HistoryFn | None = None,
         request_timeout_s: float = 10.0,
+        previews: PreviewStore | None = None,
     ) -> None:
         registry = CollectorRegistry(auto_describe=False)
         registry.register(_StatusCollector(status))  # type: ignore[arg-type]
-        routes = _Routes(status, health, history or list, registry, dashboard_html())
+        store = previews if previews is not None else PreviewStore(None)
+        routes = _Routes(status, health, history or list, registry, dashboard_html(), store)
         handler = _make_handler(routes, token, request_timeout_s)
         self._httpd = _QuietHTTPServer((host, port), handler)
         self._thread = threading.Thread(target=self._httpd.serve_forever, name="status-http", daemon=True)
@@ -195,6 +204,14 @@ class _Routes:
     history: HistoryFn
     registry: CollectorRegistry
     page: bytes
+    previews: PreviewStore
+
+    def preview(self, path: str) -> tuple[bytes, str] | None:
+        """Returns (clip, media type) for a `/previews/ID` path, None for a bad or unknown ID."""
+        text = path[len("/previews/") :]
+        if not text.isdigit() or len(text) > 12:  # isdigit: no sign, no spaces, no path tricks
+            return None
+        return self.previews.media(int(text))
 
 
 def _make_handler(routes: _Routes, token: str, timeout_s: float) -> type[BaseHTTPRequestHandler]:
@@ -249,6 +266,13 @@ def _make_handler(routes: _Routes, token: str, timeout_s: float) -> type[BaseHTT
             if path == "/metrics":
                 metrics = generate_latest(routes.registry)
                 return self._send(200, metrics, "text/plain; version=0.0.4; charset=utf-8")
+            if path == "/previews":
+                return self._json(200, {"keep": routes.previews.keep, "previews": routes.previews.list()})
+            if path.startswith("/previews/"):
+                found = routes.preview(path)
+                if found is None:
+                    return self._json(404, {"error": "no such preview"})
+                return self._send(200, found[0], found[1], _MEDIA_HEADERS)
             return self._json(404, {"error": "not found"})
 
     return Handler

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import re
 
 from physhsi.cli.common import add_config_arguments, config_from_args
@@ -50,6 +51,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="evaluate the newest checkpoint this often, e.g. 10m (dashboard)",
     )
     parser.add_argument("--eval-trials", type=int, default=16, help="trials per periodic evaluation")
+    parser.add_argument(
+        "--no-preview",
+        action="store_true",
+        help="no policy preview clip after each periodic evaluation (dashboard 'policy preview')",
+    )
 
 
 def resolve(args: argparse.Namespace) -> Config:
@@ -83,6 +89,8 @@ def resolve(args: argparse.Namespace) -> Config:
 
 def run(args: argparse.Namespace) -> int:
     """Trains; prints where the run directory and last checkpoint are; returns 0 (1 if actors failed)."""
+    if args.eval_every:  # the preview renders offscreen; must be set before mujoco is first imported
+        os.environ.setdefault("MUJOCO_GL", "osmesa")
     from learner.driver import TrainOptions, train
 
     cfg = resolve(args)
@@ -95,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
         learner=args.learner,
         eval_every_s=args.eval_every,
         eval_trials=args.eval_trials,
+        eval_preview=not args.no_preview,
     )
     result = train(cfg, opts)
     print(f"run directory: {result.run_dir}")

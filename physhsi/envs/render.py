@@ -24,10 +24,15 @@ BORDER_PX = 3
 
 
 class EnvRenderer:
-    """Renders env `i` of a VecEnv from its tracking camera as uint8 [H, W, 3]."""
+    """Renders env `i` of a VecEnv from its tracking camera as uint8 [H, W, 3].
 
-    def __init__(self, width: int, height: int) -> None:
+    `cheap` turns shadows and floor reflections off: about 5x faster with software GL (osmesa), which
+    is what keeps the training-time preview (`physhsi.evaluation.preview`) cheap.
+    """
+
+    def __init__(self, width: int, height: int, cheap: bool = False) -> None:
         self.size = (height, width)
+        self.cheap = cheap
         self._renderers: dict[int, mujoco.Renderer] = {}
 
     def frame(self, env: VecEnv, i: int) -> np.ndarray:
@@ -41,6 +46,9 @@ class EnvRenderer:
             self._renderers[key] = mujoco.Renderer(core.model, *self.size)
         renderer = self._renderers[key]
         renderer.update_scene(core.data, camera=TRACK_CAMERA)
+        if self.cheap:
+            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         return renderer.render().copy()
 
     def close(self) -> None:
