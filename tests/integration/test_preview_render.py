@@ -40,7 +40,9 @@ def test_periodic_eval_previews_the_checkpoint_and_the_server_serves_it(
     run_dir = tmp_path / "run"
     (run_dir / "checkpoints").mkdir(parents=True)
     shutil.copy(shipped, run_dir / "checkpoints" / "ckpt_00000007.pt")
-    cfg = dataclasses.replace(loaded.cfg, learner=dataclasses.replace(loaded.cfg.learner, run_dir=str(run_dir)))
+    cfg = dataclasses.replace(
+        loaded.cfg, learner=dataclasses.replace(loaded.cfg.learner, run_dir=str(run_dir))
+    )
     store = PreviewStore(run_dir / "previews")
     reports: list[tuple[float, int]] = []
     evaluator = PeriodicEval(
