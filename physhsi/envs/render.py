@@ -21,6 +21,7 @@ Policy = Callable[[np.ndarray], np.ndarray]  # obs [M, Do] -> actions [M, 28]
 SUCCESS_RGB = (40, 200, 60)
 FAILURE_RGB = (220, 40, 40)
 BORDER_PX = 3
+BEACON_RGBA = ((0.1, 0.9, 0.2, 1.0), (0.9, 0.2, 0.9, 1.0))  # as the scene's markers: target, lie head
 
 
 class EnvRenderer:
@@ -35,12 +36,17 @@ class EnvRenderer:
         self.cheap = cheap
         self._renderers: dict[int, mujoco.Renderer] = {}
 
-    def frame(self, env: VecEnv, i: int) -> np.ndarray:
-        """Returns the current RGB frame uint8 [H, W, 3] of env `i` (reset it first)."""
-        return self.core_frame(env.cores[i])
+    def frame(self, env: VecEnv, i: int, beacons: np.ndarray | None = None) -> np.ndarray:
+        """Returns the current RGB frame uint8 [H, W, 3] of env `i` (reset it first); `beacons` as in
+        `core_frame`."""
+        return self.core_frame(env.cores[i], beacons)
 
-    def core_frame(self, core: EnvCore) -> np.ndarray:
-        """Returns the current RGB frame uint8 [H, W, 3] of one environment core (one renderer per model)."""
+    def core_frame(self, core: EnvCore, beacons: np.ndarray | None = None) -> np.ndarray:
+        """Returns the current RGB frame uint8 [H, W, 3] of one environment core (one renderer per model).
+
+        `beacons` [K, 3] (world m) adds a large sphere on a pole at each point, in the marker colours:
+        the scene's 6 cm target markers vanish in a small far-away picture.
+        """
         key = id(core.model)
         if key not in self._renderers:
             self._renderers[key] = mujoco.Renderer(core.model, *self.size)
@@ -49,6 +55,8 @@ class EnvRenderer:
         if self.cheap:
             renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
             renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        for k, point in enumerate(beacons if beacons is not None else ()):
+            add_beacon(renderer.scene, np.asarray(point, float), BEACON_RGBA[k % len(BEACON_RGBA)])
         return renderer.render().copy()
 
     def close(self) -> None:
@@ -56,6 +64,25 @@ class EnvRenderer:
         for r in self._renderers.values():
             r.close()
         self._renderers.clear()
+
+
+def add_beacon(scene: mujoco.MjvScene, point: np.ndarray, rgba: Sequence[float]) -> None:
+    """Appends a 0.15 m sphere at `point` (world m) and a thin pole down to the floor to `scene`."""
+    if not np.isfinite(point).all():
+        return
+    base = np.array([point[0], point[1], 0.0])
+    for kind, size in ((mujoco.mjtGeom.mjGEOM_SPHERE, 0.15), (mujoco.mjtGeom.mjGEOM_CAPSULE, 0.03)):
+        if scene.ngeom >= scene.maxgeom:
+            return
+        geom = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(geom, kind, np.zeros(3), np.zeros(3), np.zeros(9), np.asarray(rgba, np.float32))
+        if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+            geom.size[:] = size
+            geom.pos[:] = point
+            geom.mat[:] = np.eye(3)
+        else:
+            mujoco.mjv_connector(geom, kind, size, base, point)
+        scene.ngeom += 1
 
 
 def mark_status(frame: np.ndarray, rgb: Sequence[int] | None) -> np.ndarray:

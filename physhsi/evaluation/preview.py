@@ -122,12 +122,14 @@ def render_preview(
     succeeded, failed = np.zeros(m, bool), np.zeros(m, bool)
     renderer = EnvRenderer(spec.width, spec.height, cheap=True)
     try:
-        last = [renderer.frame(env, i) for i in range(m)]
+        n_targets = 2 if task.objects == "lie" else 1  # sit/carry: one target; lie: hip and head
+        beacon = lambda i: env.raw.targets[i, :n_targets]  # noqa: E731  world m, for this frame
+        last = [renderer.frame(env, i, beacon(i)) for i in range(m)]
         frames = []
         for step in range(steps + 1):
             if step % stride == 0:
                 if step:  # a tile freezes on its last frame once its episode failed
-                    last = [last[i] if failed[i] else renderer.frame(env, i) for i in range(m)]
+                    last = [last[i] if failed[i] else renderer.frame(env, i, beacon(i)) for i in range(m)]
                 colors = status_colors(succeeded, failed)
                 frames.append(tile([mark_status(f, c) for f, c in zip(last, colors, strict=True)]))
             if step == steps:
