@@ -2,7 +2,8 @@
 # Installs the system packages the tests and the demo need, when missing:
 #   redis-server  (tests start their own on a free port)
 #   libosmesa6    (offscreen MuJoCo rendering with MUJOCO_GL=osmesa)
-#   chromium      (headless browser for the dashboard end-to-end test, tests/integration/test_dashboard.py)
+#   chromium      (headless browser for the dashboard end-to-end tests, tests/integration/test_dashboard*.py)
+#   xvfb          (a virtual X display for the `physhsi view` test, tests/integration/test_viewer.py)
 # Idempotent and quick when everything is present. Needs root (or sudo) only when something is missing.
 set -euo pipefail
 
@@ -10,6 +11,7 @@ need=()
 command -v redis-server >/dev/null 2>&1 || need+=(redis-server)
 ldconfig -p 2>/dev/null | grep -q 'libOSMesa.so' || need+=(libosmesa6)
 command -v chromium >/dev/null 2>&1 || need+=(chromium)
+command -v Xvfb >/dev/null 2>&1 || need+=(xvfb)
 
 if [ ${#need[@]} -eq 0 ]; then
   exit 0
