@@ -20,6 +20,7 @@ COMMANDS: dict[str, str] = {
     "train": "physhsi.cli.train_cmd",
     "eval": "physhsi.cli.eval_cmd",
     "render": "physhsi.cli.render_cmd",
+    "view": "physhsi.cli.view_cmd",
     "status": "physhsi.cli.status_cmd",
     "scale": "physhsi.cli.scale_cmd",
     "motions": "physhsi.cli.motions_cmd",

@@ -1,0 +1,131 @@
+"""`physhsi view`: the session logic headless (keys, episodes, objects), the no-display refusal, and the
+real MuJoCo viewer window under Xvfb with the shipped sit policy, checked by a screenshot of the display."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from physhsi.envs.scene_model import build_templates
+from physhsi.envs.tasks import get_task
+from physhsi.evaluation import runner
+from physhsi.evaluation.policy_io import load_policy
+from physhsi.viewer import KEY_HOME, KEY_INSERT, KEY_PAGE_DOWN, KEY_PAGE_UP, ViewerSession
+
+REPO = Path(__file__).resolve().parents[2]
+SIT = REPO / "policies" / "sit.pt"
+
+
+@pytest.fixture(scope="module")
+def session_parts() -> tuple:
+    loaded = load_policy(SIT)
+    task = get_task("sit")
+    ecfg = runner.eval_config(loaded.cfg, "sit")
+    objs = runner.eval_objects(task, ecfg, "test")[:2]  # two objects keep the scene building short
+    templates = build_templates(objs, free_object=False, timestep=1.0 / ecfg.env.sim_hz)
+    return task, ecfg, templates, loaded.state
+
+
+def test_keys_reset_switch_objects_and_toggle_actions(session_parts: tuple) -> None:
+    session = ViewerSession(*session_parts)
+    first_model, start = session.model, np.array(session.data.qpos)  # type: ignore[attr-defined]
+    for _ in range(15):
+        session.step()
+    assert session.counters.steps == 15 and not np.allclose(session.data.qpos, start)  # type: ignore[attr-defined]
+    session.on_key(KEY_HOME)
+    assert session.apply_keys() is False and session.counters.episodes == 2
+    assert float(session.env.raw.elapsed[0]) == 0.0  # a fresh episode (trial 1's seed)
+    session.on_key(KEY_INSERT)
+    session.apply_keys()
+    assert session.deterministic is False and "stochastic" in session.overlay()[1]
+    names = [t.obj.name for t in session.templates]
+    session.on_key(KEY_PAGE_DOWN)
+    assert session.apply_keys() is True  # a new MjModel: the window must reopen
+    assert session.object_name == names[1] and session.model is not first_model
+    session.on_key(KEY_PAGE_DOWN)  # wraps around
+    session.on_key(KEY_PAGE_UP)
+    assert session.apply_keys() is True and session.object_name == names[1]
+    assert f"{names[1]} (2/2)" in session.overlay()[1]
+    session.on_key(ord("A"))  # the viewer's own shortcut: ignored here
+    assert session.apply_keys() is False
+
+
+def test_stochastic_actions_differ_from_the_mean(session_parts: tuple) -> None:
+    mean, noisy = ViewerSession(*session_parts), ViewerSession(*session_parts, deterministic=False)
+    for s in (mean, noisy):
+        for _ in range(10):
+            s.step()
+    assert not np.allclose(mean.data.qpos, noisy.data.qpos)  # type: ignore[attr-defined]
+
+
+def test_a_finished_episode_holds_then_the_next_starts(session_parts: tuple) -> None:
+    session = ViewerSession(*session_parts)
+    session.env.cores[0].max_steps = 5  # a 5-step episode: it ends by the time limit
+    for _ in range(5):
+        session.step()
+    assert session.counters.episodes == 1 and session._hold_steps > 0
+    for _ in range(session._hold_steps):
+        session.step()
+    assert session.counters.episodes == 2 and session.counters.steps == 5
+
+
+def test_without_a_display_it_fails_with_one_line_pointing_at_render(tmp_path: Path) -> None:
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    done = subprocess.run(
+        [sys.executable, "-m", "physhsi.cli.main", "view", "--checkpoint", str(SIT)],
+        capture_output=True, text=True, env=env, timeout=120, check=False, cwd=tmp_path,
+    )  # fmt: skip
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1, done.stderr
+    assert "no display" in lines[0] and "physhsi render" in lines[0]
+
+
+@pytest.fixture
+def xvfb(tmp_path: Path) -> Iterator[str]:
+    """A private Xvfb display (':N'); skips when Debian's `xvfb` is not installed."""
+    if shutil.which("Xvfb") is None:
+        pytest.skip("Xvfb is not installed (apt-get install xvfb, or bash deploy/install-system-deps.sh)")
+    proc = subprocess.Popen(
+        ["Xvfb", "-displayfd", "1", "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+    )  # fmt: skip
+    assert proc.stdout is not None
+    number = proc.stdout.readline().strip()  # Xvfb writes the display number it picked once it is up
+    assert number.isdigit(), "Xvfb did not start"
+    try:
+        yield f":{number}"
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+
+
+@pytest.mark.slow
+def test_viewer_opens_steps_and_shows_the_scene_under_xvfb(xvfb: str, tmp_path: Path) -> None:
+    from PIL import ImageGrab
+
+    env = {**os.environ, "DISPLAY": xvfb, "PYTHONPATH": str(REPO)}
+    cmd = [sys.executable, "-m", "physhsi.cli.main", "view", "--checkpoint", str(SIT), "--max-seconds", "6"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    assert proc.stdout is not None
+    lines = [proc.stdout.readline() for _ in range(2)]  # the keys line, then "viewer open" once it shows
+    assert lines[1].startswith("viewer open"), (lines, proc.stderr.read() if proc.poll() is not None else "")
+    time.sleep(3.0)  # let it step and draw a while
+    shot = tmp_path / "viewer.png"
+    ImageGrab.grab(xdisplay=xvfb).save(shot)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    summary = out.strip().splitlines()[-1]
+    steps = int(summary.split()[1])
+    assert summary.startswith("viewed") and steps >= 15, summary  # it ran the policy, at least 0.5 s of it
+    pixels = np.asarray(ImageGrab.Image.open(shot).convert("RGB")).astype(float)
+    window = pixels[(pixels.sum(axis=2) > 0).any(axis=1)][:, (pixels.sum(axis=2) > 0).any(axis=0)]
+    assert window.shape[0] > 200 and window.shape[1] > 200, "no viewer window on the display"
+    assert window.std() > 15.0, f"the viewer window looks blank; see {shot}"
