@@ -209,7 +209,8 @@ class _Routes:
     def preview(self, path: str) -> tuple[bytes, str] | None:
         """Returns (clip, media type) for a `/previews/ID` path, None for a bad or unknown ID."""
         text = path[len("/previews/") :]
-        if not text.isdigit() or len(text) > 12:  # isdigit: no sign, no spaces, no path tricks
+        # ASCII digits only: no sign, spaces or path tricks, and no Unicode digits int() would refuse
+        if not (text.isascii() and text.isdigit()) or len(text) > 12:
             return None
         return self.previews.media(int(text))
 

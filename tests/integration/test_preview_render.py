@@ -8,6 +8,7 @@ import dataclasses
 import io
 import json
 import shutil
+import socket
 import urllib.error
 import urllib.request
 from pathlib import Path
@@ -30,6 +31,13 @@ def _get(url: str, token: str = "") -> tuple[int, str, bytes]:
             return int(resp.status), resp.headers["Content-Type"], resp.read()
     except urllib.error.HTTPError as exc:
         return int(exc.code), exc.headers["Content-Type"], exc.read()
+
+
+def _raw_get(port: int, path: bytes) -> int:
+    """Returns the status code of a GET of the raw bytes `path` (urllib would percent-encode them)."""
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as sock:
+        sock.sendall(b"GET " + path + f" HTTP/1.0\r\nAuthorization: Bearer {TOKEN}\r\n\r\n".encode())
+        return int(sock.makefile("rb").readline().split()[1])
 
 
 def test_periodic_eval_previews_the_checkpoint_and_the_server_serves_it(
@@ -75,5 +83,27 @@ def test_periodic_eval_previews_the_checkpoint_and_the_server_serves_it(
         assert np.abs(frames[-1].astype(int) - frames[0]).mean() > 1.0  # the character moved
         for bad in ("/previews/1", "/previews/abc", "/previews/-0", "/previews/0/../0", "/previews/%30"):
             assert _get(base + bad, TOKEN)[0] == 404, bad
+        assert (
+            _raw_get(server.port, b"/previews/\xb2") == 404
+        )  # a Latin-1 superscript two: isdigit() says yes
     finally:
         server.stop()
+
+
+def test_a_failing_preview_does_not_cost_the_evaluation(repo_root: Path, tmp_path: Path) -> None:
+    shipped = repo_root / "policies" / "sit.pt"
+    loaded = load_policy(shipped)
+    (tmp_path / "checkpoints").mkdir()
+    shutil.copy(shipped, tmp_path / "checkpoints" / "ckpt_00000001.pt")
+    cfg = dataclasses.replace(
+        loaded.cfg, learner=dataclasses.replace(loaded.cfg.learner, run_dir=str(tmp_path))
+    )
+    reports: list[tuple[float, int]] = []
+
+    def broken(*_: object) -> None:
+        raise OSError("disk full")
+
+    evaluator = PeriodicEval(
+        cfg, every_s=3600, trials=1, report=lambda r, n: reports.append((r, n)), seconds=0.5, preview=broken
+    )
+    assert evaluator.evaluate_once() is not None and len(reports) == 1 and evaluator.previews == 0
