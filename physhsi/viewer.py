@@ -18,9 +18,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from physhsi.config import Config
+from physhsi.envs import features as F
 from physhsi.envs.scene_model import SceneTemplate
 from physhsi.envs.tasks import TaskSpec
 from physhsi.envs.vec_env import VecEnv
+from physhsi.errors import DataError
 from physhsi.evaluation import runner
 from physhsi.models import InferencePolicy, PolicyState
 
@@ -58,6 +60,12 @@ class ViewerSession:
         self.task, self.cfg, self.templates, self.seed = task, cfg, templates, seed
         self.deterministic = deterministic
         self.policy = InferencePolicy.from_state(state)
+        obs_dim = F.STATE_DIM + task.goal_dim
+        if self.policy.obs_dim != obs_dim:  # e.g. a sit checkpoint with --task lie: say so up front
+            raise DataError(
+                f"checkpoint policy expects {self.policy.obs_dim}-D observations but task {task.name!r} "
+                f"has {obs_dim}"
+            )
         self.rng = np.random.default_rng(seed)
         self.keys: queue.SimpleQueue[int] = queue.SimpleQueue()
         self.counters = Counters()

@@ -39,6 +39,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--max-seconds", type=float, default=None, help="close after this many wall-clock seconds (tests)"
     )
+    parser.add_argument(
+        "--max-steps", type=int, default=None, help="close after this many control steps (tests)"
+    )
     add_config_arguments(parser)
 
 
@@ -66,14 +69,17 @@ def _session(args: argparse.Namespace) -> Any:
     return ViewerSession(task, ecfg, templates, loaded.state, args.seed, deterministic=not args.stochastic)
 
 
-def _show(viewer: Any, session: Any, deadline: float | None) -> str:
-    """Steps `session` in real time while `viewer` is open; returns 'closed', 'switch' or 'time'."""
+def _show(viewer: Any, session: Any, deadline: float | None, max_steps: int | None = None) -> str:
+    """Steps `session` in real time while `viewer` is open; returns 'closed', 'switch' or 'time' (the
+    wall-clock `deadline` or `max_steps` control steps reached)."""
     from physhsi.envs.render import BEACON_RGBA, add_beacon
 
     dt = session.env.dt
     while viewer.is_running():
         started = time.monotonic()
         if deadline is not None and started >= deadline:
+            return "time"
+        if max_steps is not None and session.counters.steps >= max_steps:
             return "time"
         with viewer.lock():  # the viewer thread reads model/data while it draws
             if session.apply_keys():
@@ -129,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"viewer open: object {session.object_name}", flush=True)
             if deadline is None and args.max_seconds is not None:  # counted from the first window
                 deadline = time.monotonic() + args.max_seconds
-            reason = _show(viewer, session, deadline)
+            reason = _show(viewer, session, deadline, args.max_steps)
         # The viewer's UI thread is a daemon still tearing the window down: exiting (or opening the next
         # window) before it is done can crash inside GLFW.
         for thread in ui_threads:

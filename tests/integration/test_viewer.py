@@ -16,6 +16,7 @@ import pytest
 
 from physhsi.envs.scene_model import build_templates
 from physhsi.envs.tasks import get_task
+from physhsi.errors import DataError
 from physhsi.evaluation import runner
 from physhsi.evaluation.policy_io import load_policy
 from physhsi.viewer import KEY_HOME, KEY_INSERT, KEY_PAGE_DOWN, KEY_PAGE_UP, ViewerSession
@@ -56,6 +57,12 @@ def test_keys_reset_switch_objects_and_toggle_actions(session_parts: tuple) -> N
     assert f"{names[1]} (2/2)" in session.overlay()[1]
     session.on_key(ord("A"))  # the viewer's own shortcut: ignored here
     assert session.apply_keys() is False
+
+
+def test_a_policy_of_another_task_is_refused_up_front(session_parts: tuple) -> None:
+    _, ecfg, templates, state = session_parts
+    with pytest.raises(DataError, match="observations but task 'carry'"):
+        ViewerSession(get_task("carry"), ecfg, templates, state)
 
 
 def test_stochastic_actions_differ_from_the_mean(session_parts: tuple) -> None:
@@ -112,20 +119,26 @@ def test_viewer_opens_steps_and_shows_the_scene_under_xvfb(xvfb: str, tmp_path: 
     from PIL import ImageGrab
 
     env = {**os.environ, "DISPLAY": xvfb, "PYTHONPATH": str(REPO)}
-    cmd = [sys.executable, "-m", "physhsi.cli.main", "view", "--checkpoint", str(SIT), "--max-seconds", "6"]
+    # a step budget, not a wall-clock one: on a loaded machine the window still gets its 1 s of simulation
+    cmd = [sys.executable, "-m", "physhsi.cli.main", "view", "--checkpoint", str(SIT), "--max-steps", "30"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     assert proc.stdout is not None
     lines = [proc.stdout.readline() for _ in range(2)]  # the keys line, then "viewer open" once it shows
     assert lines[1].startswith("viewer open"), (lines, proc.stderr.read() if proc.poll() is not None else "")
-    time.sleep(3.0)  # let it step and draw a while
     shot = tmp_path / "viewer.png"
-    ImageGrab.grab(xdisplay=xvfb).save(shot)
-    out, err = proc.communicate(timeout=120)
+    deadline = time.monotonic() + 300
+    while proc.poll() is None and time.monotonic() < deadline:  # the last picture with the window up
+        grab = ImageGrab.grab(xdisplay=xvfb)
+        if np.asarray(grab).any():  # all black: the window has closed (or is not mapped yet)
+            grab.save(shot)
+        time.sleep(0.5)
+    out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
     summary = out.strip().splitlines()[-1]
-    steps = int(summary.split()[1])
-    assert summary.startswith("viewed") and steps >= 15, summary  # it ran the policy, at least 0.5 s of it
+    assert summary.startswith("viewed 30 control steps (1.0 s)"), summary  # it ran the policy for 1 s
+    assert shot.is_file(), "no viewer window was ever on the display"
     pixels = np.asarray(ImageGrab.Image.open(shot).convert("RGB")).astype(float)
-    window = pixels[(pixels.sum(axis=2) > 0).any(axis=1)][:, (pixels.sum(axis=2) > 0).any(axis=0)]
+    lit = pixels.sum(axis=2) > 0
+    window = pixels[lit.any(axis=1)][:, lit.any(axis=0)]
     assert window.shape[0] > 200 and window.shape[1] > 200, "no viewer window on the display"
     assert window.std() > 15.0, f"the viewer window looks blank; see {shot}"
