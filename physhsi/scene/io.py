@@ -19,6 +19,7 @@ import numpy as np
 import trimesh
 
 from physhsi.errors import DataError
+from physhsi.scene.meshcheck import read_mesh
 from physhsi.scene.objects import CATEGORIES, SceneObject, Targets, Vec3
 from physhsi.scene.parts import _SIZE_LEN, PART_KINDS, Part
 
@@ -184,15 +185,7 @@ def load_object(directory: str | Path) -> SceneObject:
 
 
 def _load_visual(path: Path) -> trimesh.Trimesh:
-    if not path.is_file():
-        raise DataError(f"{path}: visual mesh not found")
-    try:
-        mesh = trimesh.load(path, force="mesh", process=False)
-    except Exception as exc:  # trimesh raises many types for broken files
-        raise DataError(f"{path}: unreadable mesh ({exc})") from exc
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise DataError(f"{path}: mesh has no faces")
-    return mesh
+    return read_mesh(path, "visual mesh")
 
 
 def load_objects_dir(root: str | Path) -> list[SceneObject]:

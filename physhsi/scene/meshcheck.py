@@ -22,18 +22,25 @@ FLAT_RATIO = 1e-3  # thinnest / largest principal extent below which the mesh is
 IMPORT_BUDGET_S = 30.0  # s, wall time allowed for one import
 
 
+def read_mesh(path: Path, what: str = "mesh") -> trimesh.Trimesh:
+    """Returns the file's geometry merged into one unprocessed mesh (file units); raises DataError naming
+    the file when it is missing, unreadable or has no faces (`what` names the file's role)."""
+    if not path.is_file():
+        raise DataError(f"{path}: {what} file not found")
+    try:
+        mesh = trimesh.load(path, force="mesh", process=False)
+    except Exception as exc:  # trimesh raises many types for broken files
+        raise DataError(f"{path}: unreadable mesh ({exc})") from exc
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise DataError(f"{path}: mesh has no faces")
+    return mesh
+
+
 def load_mesh(path: str | Path) -> trimesh.Trimesh:
     """Returns the mesh in `path` (all geometry merged, duplicate vertices merged, file units) after
     `validate_mesh`; raises DataError naming the file for missing, unreadable or unusable meshes."""
     p = Path(path)
-    if not p.is_file():
-        raise DataError(f"{p}: mesh file not found")
-    try:
-        mesh = trimesh.load(p, force="mesh", process=False)
-    except Exception as exc:  # trimesh raises many types for broken files
-        raise DataError(f"{p}: unreadable mesh ({exc})") from exc
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise DataError(f"{p}: mesh has no faces")
+    mesh = read_mesh(p)
     validate_mesh(mesh, p)
     mesh.merge_vertices()
     mesh.update_faces(mesh.nondegenerate_faces())
