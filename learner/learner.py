@@ -114,8 +114,8 @@ class Learner:
     def ingest(self, fragment: Fragment) -> bool:
         """Queues `fragment` for the next update; returns False when dropped (stale, duplicate, future).
 
-        Raises DataError if its shapes or values are invalid (values beyond `cfg.service.max_abs_*`). A fragment is stale when it was collected
-        more than `cfg.ppo.max_policy_lag` versions ago; a duplicate repeats (or precedes) a `seq` already
+        Raises DataError if its shapes or values are invalid (values beyond `cfg.service.max_abs_*`). A
+        fragment is stale when it was collected more than `cfg.ppo.max_policy_lag` versions ago; a duplicate repeats (or precedes) a `seq` already
         seen from the same actor incarnation (streams are ordered, so a lower seq is a resend).
         """
         fragment.validate(self.obs_dim, self.amp_dim, self.action_dim, self.bounds)
@@ -390,9 +390,7 @@ class Learner:
         self.replay.load_state_dict(state["replay"])
         if "demos" in state:  # written before the demo pool was left out of checkpoints
             self.demos.load_state_dict(state["demos"])
-        elif (
-            int(state.get("demo_rows", 0)) > 0
-        ):  # an unfilled pool fills on the next update, as it would have
+        elif int(state.get("demo_rows", 0)) > 0:  # an unfilled pool fills on the next update instead
             self._rebuild_demos(int(state["version"]))
         self.rng.bit_generator.state = json.loads(state["numpy_rng"])
         torch.set_rng_state(state["torch_rng"])

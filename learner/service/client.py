@@ -177,7 +177,7 @@ class FragmentStream:
             self._cond.notify_all()
 
     def _run(self) -> None:
-        backoff, exhausted = 0.05, 0
+        backoff, retried = 0.05, 0
         while True:
             try:
                 self._call = self._connect()
@@ -185,14 +185,14 @@ class FragmentStream:
                     self._call.cancel()
                 for ack in self._call:
                     self._on_ack(ack)
-                    backoff, exhausted = 0.05, 0
+                    backoff, retried = 0.05, 0
             except grpc.RpcError as exc:
                 code = exc.code() if hasattr(exc, "code") else grpc.StatusCode.UNKNOWN
-                exhausted += int(code in RETRY_LIMITED_CODES)
+                retried += int(code in RETRY_LIMITED_CODES)
                 # RESOURCE_EXHAUSTED is the rate limit and FAILED_PRECONDITION an expired registration that
                 # the reconnect hook renews: both retried, unless they repeat with no progress at all
                 unfixable = code == grpc.StatusCode.FAILED_PRECONDITION and self._on_connect is None
-                fatal = code in FATAL_CODES or unfixable or exhausted > MAX_EXHAUSTED_RETRIES
+                fatal = code in FATAL_CODES or unfixable or retried > MAX_EXHAUSTED_RETRIES
                 if fatal and not self._closing:
                     with self._cond:
                         self.error = LearnerRejected(

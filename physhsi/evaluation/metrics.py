@@ -164,14 +164,14 @@ def _survival(results: Sequence[TrialResult]) -> dict[str, Any]:
 
 
 def outcome_line(summary: dict[str, Any]) -> str:
-    """Returns one line of falls, survival and approach (what a policy that does not succeed yet did)."""
-    lo, hi = summary.get("fall_rate_ci95", (math.nan, math.nan))
+    """Returns one line of falls, survival and approach of a `summarize` result (what a policy that does
+    not succeed yet did)."""
+    lo, hi = summary["fall_rate_ci95"]
     return (
-        f"falls {_fmt(summary.get('fall_rate', math.nan), 100)}% [{_fmt(lo, 100)}, {_fmt(hi, 100)}], "
-        f"survival median {_fmt(summary.get('survival_s_median', math.nan))} s "
-        f"(mean {_fmt(summary.get('survival_s', math.nan))} s), closest to the target median "
-        f"{_fmt(summary.get('closest_distance_m_median', math.nan), digits=2)} m "
-        f"(from {_fmt(summary.get('start_distance_m_median', math.nan), digits=2)} m at the start)"
+        f"falls {_fmt(summary['fall_rate'], 100)}% [{_fmt(lo, 100)}, {_fmt(hi, 100)}], "
+        f"survival median {_fmt(summary['survival_s_median'])} s (mean {_fmt(summary['survival_s'])} s), "
+        f"closest to the target median {_fmt(summary['closest_distance_m_median'], digits=2)} m "
+        f"(from {_fmt(summary['start_distance_m_median'], digits=2)} m at the start)"
     )
 
 
