@@ -48,8 +48,10 @@ def test_scale_down_kills_pending_actors_without_waiting(private_ray: Any) -> No
 
     pool = ActorPool(private_ray.remote(num_cpus=1)(Idle), (), stop_timeout_s=10.0)
     pool.scale_to(6)  # 1 CPU: one actor starts, five stay pending forever
-    first = pool.slots[0]
-    private_ray.get(first.ready_ref, timeout=60)
+    # Ray picks which of the six gets the CPU (not always the first submitted): wait for any one.
+    ready, _ = private_ray.wait([s.ready_ref for s in pool.slots], num_returns=1, timeout=60)
+    assert ready, "no actor started within 60 s"
+    first = next(s for s in pool.slots if s.ready_ref == ready[0])
     t0 = time.monotonic()
     pool.scale_to(1)
     assert time.monotonic() - t0 < 3.0  # was 10 s per pending actor
