@@ -8,6 +8,8 @@ and the AMP demo source through `physhsi.envs.demo_sampler` when those exist, el
 from __future__ import annotations
 
 import importlib
+import logging
+import time
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +21,8 @@ from learner.service.trainer_loop import Checkpointer
 from learner.service.version_mark import version_after_restart
 from physhsi.config import Config
 from physhsi.errors import ConfigError
+
+log = logging.getLogger(__name__)
 
 
 def _env_hook(name: str) -> Any:
@@ -63,6 +67,20 @@ def checkpointer_for(run_dir: str | Path, keep: int) -> Checkpointer:
     return write
 
 
+def warm_start(cfg: Config, core: Any) -> None:
+    """Fits a fresh learner's policy mean to PD-tracked mocap (`ppo.bc_starts`, learner/bc.py)."""
+    from learner.bc import fit_policy_mean
+    from physhsi.envs.imitation_data import tracking_pairs
+
+    t0 = time.monotonic()
+    obs, actions = tracking_pairs(cfg, cfg.ppo.bc_starts, seed=cfg.env.seed)
+    losses = fit_policy_mean(core.nets.policy, obs, actions, epochs=cfg.ppo.bc_epochs, seed=cfg.env.seed)
+    log.info(
+        "behaviour-cloning warm start: %d pairs from %d tracked starts, mse %.4f -> %.4f, %.0f s",
+        len(obs), cfg.ppo.bc_starts, losses[0], losses[-1], time.monotonic() - t0,
+    )  # fmt: skip
+
+
 def learner_core(cfg: Config, obs_dim: int, amp_dim: int, resume: bool) -> tuple[Any, Checkpointer]:
     """Returns (Learner, checkpointer); with `resume` the newest checkpoint in cfg.learner.run_dir is loaded."""
     from learner.checkpoint import load_newest_learner, remove_orphan_temps
@@ -79,6 +97,8 @@ def learner_core(cfg: Config, obs_dim: int, amp_dim: int, resume: bool) -> tuple
     remove_orphan_temps(run_dir)  # a crash mid-write leaves one; nothing else ever deletes it
     loaded = load_newest_learner(run_dir, sampler, cfg.learner.device, cfg) if resume else None
     core = loaded[0] if loaded is not None else Learner(cfg, obs_dim, amp_dim, sampler, cfg.learner.device)
+    if loaded is None and cfg.ppo.bc_starts > 0:
+        warm_start(cfg, core)
     if resume:  # continue above every version published before the restart, checkpoint or not
         core.version = version_after_restart(core.version, run_dir)
     return core, checkpointer_for(run_dir, cfg.learner.keep_checkpoints)

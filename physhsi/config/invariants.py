@@ -64,6 +64,8 @@ RULES: tuple[Rule, ...] = _rules(
         "ppo.action_log_std": _finite_any(),
         "ppo.action_log_std_final": _finite_any(),
         "ppo.action_std_warmup_samples": at_least(0),
+        "ppo.bc_starts": at_least(0),
+        "ppo.bc_epochs": at_least(1),
         "ppo.learning_rate": above(0),
         "ppo.kl_target": at_least(0),
         "ppo.min_learning_rate": above(0),
@@ -152,6 +154,10 @@ def _cross_rules(cfg: Config) -> list[tuple[bool, str]]:
             f"actors.num_actors = {actors.num_actors} must be <= actors.max_actors = {actors.max_actors}",
         ),
         (cfg.learner.device in ("cpu", "cuda"), "learner.device must be 'cpu' or 'cuda'"),
+        (
+            cfg.motion.locomotion_goal in ("ahead", "random"),
+            f"motion.locomotion_goal = {cfg.motion.locomotion_goal!r} must be 'ahead' or 'random'",
+        ),
     ]
 
 

@@ -50,6 +50,10 @@ class MotionConfig:
 
     dataset: str = "builtin"  # 'builtin' (synthesized default clips) or a dataset YAML / clip folder
     cache_dir: str = ""  # where built-in clips are synthesized; '' = ~/.cache/physhsi/motions
+    # Where an object-less (locomotion) demo or reference frame gets its placeholder object: 'ahead' of
+    # where the clip travels, so demos show walking towards the object (a departure, see
+    # physhsi/motion/library.py), or at a uniformly 'random' bearing.
+    locomotion_goal: str = "ahead"
 
 
 @dataclass(frozen=True)
@@ -80,6 +84,11 @@ class PPOConfig:
     action_std_warmup_samples: int = 20_000_000
     learn_action_std: bool = False  # train log-std as a parameter instead (schedule ignored)
     standing_init: bool = True  # humanoid: the initial policy mean is the standing action
+    # Behaviour-cloning warm start (a departure for small budgets; 0 = off, the paper): a fresh run first
+    # fits the policy mean to `bc_starts` PD-tracked mocap rollouts (next pose as the action label,
+    # physhsi/envs/imitation_data.py) for `bc_epochs` epochs, so PPO starts from a gait, not a stance.
+    bc_starts: int = 0
+    bc_epochs: int = 60
     learning_rate: float = 2e-5
     # KL-adaptive learning rate (rl_games style): after each epoch, lr /= 1.5 when the epoch's mean
     # approx KL > 2 * kl_target, lr *= 1.5 when < kl_target / 2, within [min_lr, max_lr]. 0 = fixed lr.

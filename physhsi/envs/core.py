@@ -41,6 +41,7 @@ class ReferenceState:
     the first state). anchor [3] is the world position of the clip object's contact surface point (the
     seat or mattress point under the hips); when given, the env's own object is placed so that ITS
     surface point lies under the same spot and the character is shifted vertically to its real height.
+    obj_bearing, when given (and obj_pos is None), fixes the direction of the otherwise random placement.
     """
 
     root_pos: np.ndarray
@@ -53,6 +54,7 @@ class ReferenceState:
     obj_quat: np.ndarray | None = None
     amp_history: np.ndarray | None = None
     anchor: np.ndarray | None = None
+    obj_bearing: float | None = None  # world yaw (rad) from the root to a randomly placed object
 
 
 ResetStateSampler = Callable[[np.random.Generator], ReferenceState]
@@ -186,7 +188,8 @@ class EnvCore:
             quat = ref.obj_quat if ref.obj_quat is not None else geo.quat_identity()
             self._place_object(np.asarray(ref.obj_pos, float), np.asarray(quat, float))
         else:
-            self._place_object_randomly(center=np.asarray(slot.data.qpos[0:3]))
+            bearing = None if ref is None else ref.obj_bearing
+            self._place_object_randomly(center=np.asarray(slot.data.qpos[0:3]), bearing=bearing)
         self.amp_history = None if ref is None else ref.amp_history
         if self.task.free_object:
             self._place_box_target()
@@ -256,7 +259,9 @@ class EnvCore:
             m.body_pos[lay.object_body] = pos
             m.body_quat[lay.object_body] = geo.quat_normalize(quat)
 
-    def _place_object_randomly(self, center: np.ndarray, dist: tuple[float, float] | None = None) -> None:
+    def _place_object_randomly(
+        self, center: np.ndarray, dist: tuple[float, float] | None = None, bearing: float | None = None
+    ) -> None:
         lo, hi = self.bbox
         radius = float(
             np.max(np.linalg.norm(np.stack([lo[:2], hi[:2], [lo[0], hi[1]], [hi[0], lo[1]]]), axis=1))
@@ -264,6 +269,7 @@ class EnvCore:
         dmin, dmax = dist or (self.cfg.env.min_object_distance, self.cfg.env.max_object_distance)
         r = max(float(self.rng.uniform(dmin, dmax)), radius + CLEARANCE)
         ang, yaw = self.rng.uniform(-np.pi, np.pi, size=2)
+        ang = ang if bearing is None else bearing
         pos = np.array([center[0] + r * np.cos(ang), center[1] + r * np.sin(ang), 0.0])
         self._place_object(pos, geo.yaw_quat(np.array(yaw)))
 

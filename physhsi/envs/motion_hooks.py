@@ -65,7 +65,7 @@ def task_motion_library(cfg: Config):  # type: ignore[no-untyped-def]  # MotionL
     if not clips:
         raise DataError(f"motion.dataset {cfg.motion.dataset!r}: no clips for task {cfg.task.name!r}")
     distance = (cfg.env.min_object_distance, cfg.env.max_object_distance)
-    return MotionLibrary(clips, cfg.env.control_hz, cfg.env.amp_history, distance)
+    return MotionLibrary(clips, cfg.env.control_hz, cfg.env.amp_history, distance, cfg.motion.locomotion_goal)
 
 
 def demo_sampler(cfg: Config) -> Callable[[int, np.random.Generator], np.ndarray]:
@@ -74,33 +74,45 @@ def demo_sampler(cfg: Config) -> Callable[[int, np.random.Generator], np.ndarray
     return lambda n, rng: library.sample_demo_observations(n, rng)
 
 
+def reference_state(library: Any, rng: np.random.Generator, cfg: Config) -> tuple[ReferenceState, int]:
+    """Returns (one RSI reference state of cfg's task, its global frame index in `library`'s arrays).
+
+    The object is placed as in the clip when the clip has one (e.g. a seated start on the chair), with
+    the anchor that re-seats it on the env's own object; for locomotion frames the env places it (1-10 m,
+    clear of the character) at the bearing of the library's placeholder object (ahead of a walk)."""
+    s = library.sample_reference_states(1, rng)
+    has = bool(s.has_object[0])
+    anchor = None
+    anchor_name = ANCHOR_TARGET.get(get_task(cfg.task.name).objects)
+    if has and anchor_name is not None:
+        anchor = clip_anchor(library.clip(int(s.clip[0])), anchor_name, s.obj_pos[0], s.obj_quat[0])
+    state = ReferenceState(
+        anchor=anchor,
+        root_pos=s.root_pos[0],
+        root_quat=s.root_quat[0],
+        root_linvel=s.root_linvel[0],
+        root_angvel=s.root_angvel[0],
+        dof_pos=s.dof_pos[0],
+        dof_vel=s.dof_vel[0],
+        obj_pos=s.obj_pos[0] if has else None,
+        obj_quat=s.obj_quat[0] if has else None,
+        obj_bearing=None if has else _bearing(s.obj_pos[0] - s.root_pos[0]),
+    )
+    frame = int(library._build()["start"][s.clip[0]] + round(float(s.time[0]) * library.control_hz))
+    return state, frame
+
+
+def _bearing(v: np.ndarray) -> float:
+    """Returns the world yaw (rad) of the horizontal direction of `v` [3]."""
+    return float(np.arctan2(v[1], v[0]))
+
+
 def rsi_sampler(cfg: Config) -> ResetStateSampler | None:
     """Returns `sample(rng) -> ReferenceState` drawing clip states for RSI, or None when rsi_prob is 0.
 
-    The object is placed as in the clip when the clip has one (e.g. a seated start on the chair);
-    locomotion frames leave the placement to the env (1-10 m, random yaw).
+    See `reference_state` for where the object goes.
     """
     if cfg.env.rsi_prob <= 0:
         return None
     library = task_motion_library(cfg)
-    anchor_name = ANCHOR_TARGET.get(get_task(cfg.task.name).objects)
-
-    def sample(rng: np.random.Generator) -> ReferenceState:
-        s = library.sample_reference_states(1, rng)
-        has = bool(s.has_object[0])
-        anchor = None
-        if has and anchor_name is not None:
-            anchor = clip_anchor(library.clip(int(s.clip[0])), anchor_name, s.obj_pos[0], s.obj_quat[0])
-        return ReferenceState(
-            anchor=anchor,
-            root_pos=s.root_pos[0],
-            root_quat=s.root_quat[0],
-            root_linvel=s.root_linvel[0],
-            root_angvel=s.root_angvel[0],
-            dof_pos=s.dof_pos[0],
-            dof_vel=s.dof_vel[0],
-            obj_pos=s.obj_pos[0] if has else None,
-            obj_quat=s.obj_quat[0] if has else None,
-        )
-
-    return sample
+    return lambda rng: reference_state(library, rng, cfg)[0]

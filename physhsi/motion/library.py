@@ -6,8 +6,12 @@ files relative to the YAML; a folder of `.npz` clips; or 'builtin', the synthesi
 and turned into per-frame arrays once: velocities by finite differences and key-body positions by our
 forward kinematics, features by `physhsi.envs.features.state_features` (the env's own feature function).
 Sampling is then integer gathers: clip by weight x length, frame uniformly within the clip.
-Clips without an object (locomotion) get a random object per sample, 1-10 m away with a random yaw, so
-the scene-conditioned discriminator always sees object features.
+Clips without an object (locomotion) get a placeholder object per sample, 1-10 m away with a random yaw,
+so the scene-conditioned discriminator always sees object features. With `locomotion_goal="ahead"` (the
+default) a frame whose clip travels on (>= 0.5 m within the next 2 s) gets its object ahead, in the
+direction it travels (+-20 degrees): demos then show walking *towards* the object, which is what the
+tasks ask for. Uniformly random bearings (`"random"`, the previous behaviour) make a scene-conditioned
+discriminator mark "walks at the object" as a non-demo feature.
 """
 
 from __future__ import annotations
@@ -26,6 +30,11 @@ from physhsi.errors import DataError
 from physhsi.humanoid import constants as C
 from physhsi.humanoid import kinematics as K
 from physhsi.motion.clip import MotionClip, load_clip
+
+LOCOMOTION_GOALS = ("ahead", "random")
+AHEAD_SECONDS = 2.0  # look-ahead window for a locomotion frame's travel direction
+AHEAD_MIN_TRAVEL = 0.5  # m within that window; less counts as standing (random bearing)
+AHEAD_SPREAD = np.deg2rad(20.0)  # +- bearing noise around the travel direction
 
 
 @dataclass(frozen=True)
@@ -131,9 +140,13 @@ class MotionLibrary:
     """Weighted clips with precomputed per-frame states and features for fast batched sampling."""
 
     def __init__(self, clips: list[tuple[Path, float]], control_hz: float = 30.0, history: int = 2,
-                 object_distance: tuple[float, float] = (1.0, 10.0)) -> None:  # fmt: skip
+                 object_distance: tuple[float, float] = (1.0, 10.0),
+                 locomotion_goal: str = "ahead") -> None:  # fmt: skip
         if history < 1:
             raise DataError(f"amp history must be >= 1, got {history}")
+        if locomotion_goal not in LOCOMOTION_GOALS:
+            raise DataError(f"motion.locomotion_goal: {locomotion_goal!r} is not one of {LOCOMOTION_GOALS}")
+        self.locomotion_goal = locomotion_goal
         self.entries = [_entry(Path(p), w) for p, w in clips]
         if sum(e.weight for e in self.entries) <= 0:
             raise DataError("motion dataset: every clip has weight 0")
@@ -151,7 +164,8 @@ class MotionLibrary:
 
             dataset = ensure_builtin(cfg.motion.cache_dir)
         return cls(read_dataset(dataset), cfg.env.control_hz, cfg.env.amp_history,
-                   (cfg.env.min_object_distance, cfg.env.max_object_distance))  # fmt: skip
+                   (cfg.env.min_object_distance, cfg.env.max_object_distance),
+                   cfg.motion.locomotion_goal)  # fmt: skip
 
     def __len__(self) -> int:
         return len(self.entries)
@@ -178,6 +192,7 @@ class MotionLibrary:
             / self.control_hz
         )
         frames["cdf"] = np.cumsum(weights) / weights.sum()
+        frames["travel"] = _travel_directions(frames["root_pos"], frames["start"], lengths, self.control_hz)
         self._frames = frames
         return frames
 
@@ -189,13 +204,19 @@ class MotionLibrary:
         lo = np.minimum(min_offset, length - 1)
         return fr["start"][c] + lo + (rng.random(n) * (length - lo)).astype(np.int64)
 
-    def _random_objects(
-        self, root_pos: np.ndarray, rng: np.random.Generator
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Returns random object positions [N, 3] (on the floor, 1-10 m from `root_pos`) and yaw quats [N, 4]."""
+    def _random_objects(self, frames: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Returns placeholder object positions [N, 3] (on the floor, 1-10 m from the roots of global
+        `frames` [N]; ahead of a travelling clip, see the module docstring) and yaw quats [N, 4]."""
+        fr = self._build()
+        root_pos = fr["root_pos"][frames]
         n = root_pos.shape[0]
         d = rng.uniform(*self.object_distance, n)
         bearing = rng.uniform(-np.pi, np.pi, n)
+        if self.locomotion_goal == "ahead":
+            travel = fr["travel"][frames]
+            moving = np.any(travel != 0.0, axis=1)
+            ahead = np.arctan2(travel[:, 1], travel[:, 0]) + rng.uniform(-AHEAD_SPREAD, AHEAD_SPREAD, n)
+            bearing = np.where(moving, ahead, bearing)
         pos = np.stack(
             [root_pos[:, 0] + d * np.cos(bearing), root_pos[:, 1] + d * np.sin(bearing), np.zeros(n)], 1
         )
@@ -207,7 +228,7 @@ class MotionLibrary:
         g = self._sample_frames(n, rng, 0)
         has = fr["has_object"][g]
         obj_pos, obj_quat = fr["obj_pos"][g].copy(), fr["obj_quat"][g].copy()
-        rp, rq = self._random_objects(fr["root_pos"][g], rng)
+        rp, rq = self._random_objects(g, rng)
         obj_pos[~has], obj_quat[~has] = rp[~has], rq[~has]
         clip = fr["clip"][g]
         return ReferenceStates(
@@ -226,12 +247,30 @@ class MotionLibrary:
         states = np.take(fr["features"], idx.reshape(-1), axis=0).reshape(n, h, F.STATE_DIM)  # [n, H, 114]
         free = np.flatnonzero(~fr["has_object"][last])
         if free.size:
-            obj_pos, obj_quat = self._random_objects(fr["root_pos"][last[free]], rng)
+            obj_pos, obj_quat = self._random_objects(last[free], rng)
             rows = idx[free]
             states[free, :, F.OBJ_POS.start : F.OBJ_ROT.stop] = _object_features(
                 fr["root_pos"][rows], fr["heading"][rows], obj_pos, geo.heading_angle(obj_quat)
             )
         return F.amp_observation(np.swapaxes(states, 0, 1))
+
+
+def _travel_directions(root_pos: np.ndarray, start: np.ndarray, length: np.ndarray, hz: float) -> np.ndarray:
+    """Returns per-frame unit travel directions [N, 2] (xy, world): the root displacement over the next
+    `AHEAD_SECONDS` within the clip (the last such window near the clip's end), zero where it is shorter
+    than `AHEAD_MIN_TRAVEL` m (standing, sitting)."""
+    out = np.zeros((len(root_pos), 2))
+    window = round(AHEAD_SECONDS * hz)
+    for s, n in zip(start.tolist(), length.tolist(), strict=True):
+        k = np.arange(n)
+        a = np.maximum(np.minimum(k, n - 1 - window), 0)  # near the end: the clip's last window
+        b = np.minimum(a + window, n - 1)
+        disp = root_pos[s + b, :2] - root_pos[s + a, :2]
+        norm = np.linalg.norm(disp, axis=1)
+        out[s : s + n] = np.where(
+            (norm >= AHEAD_MIN_TRAVEL)[:, None], disp / np.maximum(norm, 1e-9)[:, None], 0.0
+        )
+    return out
 
 
 def _object_features(

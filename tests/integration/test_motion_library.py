@@ -10,6 +10,7 @@ import pytest
 from physhsi import geometry as geo
 from physhsi.config import Config
 from physhsi.envs import features as F
+from physhsi.errors import DataError
 from physhsi.humanoid import constants as C
 from physhsi.humanoid import kinematics as K
 from physhsi.motion.clip import MotionClip, ObjectTrack, save_clip
@@ -106,3 +107,31 @@ def test_from_config_builds_the_builtin_set(tmp_path: Path) -> None:
     assert len(lib) >= 10 and lib.history == cfg.env.amp_history
     obs = lib.sample_demo_observations(32, np.random.default_rng(0))
     assert obs.shape == (32, cfg.env.amp_history * F.STATE_DIM) and np.isfinite(obs).all()
+
+
+BUILTIN_WALK = Path(__file__).parents[2] / "physhsi/data/motions/walk_amp_humanoid_walk.npz"
+
+
+@pytest.mark.parametrize("goal", ["ahead", "random"])
+def test_locomotion_objects_are_placed_ahead_of_the_walk(goal: str) -> None:
+    lib = MotionLibrary([(BUILTIN_WALK, 1.0)], history=2, locomotion_goal=goal)
+    fr = lib._build()
+    s = lib.sample_reference_states(600, np.random.default_rng(5))
+    g = fr["start"][s.clip] + np.round(s.time * lib.control_hz).astype(int)
+    to_obj = s.obj_pos[:, :2] - s.root_pos[:, :2]
+    travel = fr["travel"][g]
+    assert np.all(np.linalg.norm(travel, axis=1) > 0.99)  # the real walk clip travels everywhere
+    cos = np.sum(to_obj * travel, axis=1) / np.linalg.norm(to_obj, axis=1)
+    if goal == "ahead":  # within the +-20 degree spread of where the clip walks to
+        assert np.all(cos > np.cos(np.deg2rad(20.0)) - 1e-6)
+    else:  # uniform bearings: about half behind
+        assert 0.35 < np.mean(cos < 0.0) < 0.65
+    # the direction is the clip's own: the root really is further along it 2 s later
+    later = np.minimum(g + 60, fr["start"][s.clip] + fr["length"][s.clip] - 1)
+    moved = np.sum((fr["root_pos"][later, :2] - fr["root_pos"][g, :2]) * travel, axis=1)
+    assert np.median(moved) > 0.5
+
+
+def test_unknown_locomotion_goal_is_an_error() -> None:
+    with pytest.raises(DataError, match="locomotion_goal"):
+        MotionLibrary([(BUILTIN_WALK, 1.0)], locomotion_goal="behind")
