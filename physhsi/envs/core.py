@@ -60,18 +60,6 @@ class ReferenceState:
 ResetStateSampler = Callable[[np.random.Generator], ReferenceState]
 
 
-_INSTABILITY_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADQACC,
-)
-
-
-def _instability_count(data: mujoco.MjData) -> int:
-    """Returns how many times MuJoCo has reset `data` because the simulation became unstable."""
-    return sum(int(data.warning[w].number) for w in _INSTABILITY_WARNINGS)
-
-
 @dataclass
 class _Slot:
     template: SceneTemplate
@@ -302,11 +290,12 @@ class EnvCore:
         self.elapsed += 1
         self._perturb()
         slot.data.ctrl[:] = ctrl
-        before = _instability_count(slot.data)
+        expected = slot.data.time + (self.substeps - 0.5) * slot.model.opt.timestep
         mujoco.mj_step(slot.model, slot.data, nstep=self.substeps)
-        # MuJoCo resets the state when positions, velocities or accelerations blow up; that transition is
-        # garbage, so the episode ends as a failure rather than continuing from a teleported pose.
-        self.diverged = _instability_count(slot.data) > before or not np.isfinite(slot.data.qpos).all()
+        # MuJoCo resets the state (time included) when positions, velocities or accelerations blow up;
+        # that transition is garbage, so the episode ends as a failure rather than continuing from a
+        # teleported pose. One float comparison: reading the warning counters cost ~8% of a step.
+        self.diverged = slot.data.time < expected or not np.isfinite(slot.data.qpos).all()
         # mj_step leaves body poses one substep stale; features need poses consistent with qpos.
         mujoco.mj_kinematics(slot.model, slot.data)
 
