@@ -54,6 +54,7 @@ class MotionConfig:
     # where the clip travels, so demos show walking towards the object (a departure, see
     # physhsi/motion/library.py), or at a uniformly 'random' bearing.
     locomotion_goal: str = "ahead"
+    mirror: bool = False  # add every clip's left/right reflection (physhsi/motion/mirror.py)
 
 
 @dataclass(frozen=True)

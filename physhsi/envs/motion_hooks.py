@@ -65,7 +65,14 @@ def task_motion_library(cfg: Config):  # type: ignore[no-untyped-def]  # MotionL
     if not clips:
         raise DataError(f"motion.dataset {cfg.motion.dataset!r}: no clips for task {cfg.task.name!r}")
     distance = (cfg.env.min_object_distance, cfg.env.max_object_distance)
-    return MotionLibrary(clips, cfg.env.control_hz, cfg.env.amp_history, distance, cfg.motion.locomotion_goal)
+    return MotionLibrary(
+        clips,
+        cfg.env.control_hz,
+        cfg.env.amp_history,
+        distance,
+        cfg.motion.locomotion_goal,
+        cfg.motion.mirror,
+    )
 
 
 def demo_sampler(cfg: Config) -> Callable[[int, np.random.Generator], np.ndarray]:

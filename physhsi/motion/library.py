@@ -16,7 +16,7 @@ discriminator mark "walks at the object" as a non-demo feature.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -30,6 +30,7 @@ from physhsi.errors import DataError
 from physhsi.humanoid import constants as C
 from physhsi.humanoid import kinematics as K
 from physhsi.motion.clip import MotionClip, load_clip
+from physhsi.motion.mirror import MIRROR_SUFFIX, mirror_clip
 
 LOCOMOTION_GOALS = ("ahead", "random")
 AHEAD_SECONDS = 2.0  # look-ahead window for a locomotion frame's travel direction
@@ -47,6 +48,7 @@ class ClipEntry:
     fps: float
     category: str
     weight: float
+    mirrored: bool = False  # the left/right reflection of the file's motion (physhsi/motion/mirror.py)
 
     @property
     def duration(self) -> float:
@@ -141,13 +143,15 @@ class MotionLibrary:
 
     def __init__(self, clips: list[tuple[Path, float]], control_hz: float = 30.0, history: int = 2,
                  object_distance: tuple[float, float] = (1.0, 10.0),
-                 locomotion_goal: str = "ahead") -> None:  # fmt: skip
+                 locomotion_goal: str = "ahead", mirror: bool = False) -> None:  # fmt: skip
         if history < 1:
             raise DataError(f"amp history must be >= 1, got {history}")
         if locomotion_goal not in LOCOMOTION_GOALS:
             raise DataError(f"motion.locomotion_goal: {locomotion_goal!r} is not one of {LOCOMOTION_GOALS}")
         self.locomotion_goal = locomotion_goal
         self.entries = [_entry(Path(p), w) for p, w in clips]
+        if mirror:  # every clip also reflected left/right, with the same weight
+            self.entries += [replace(e, name=e.name + MIRROR_SUFFIX, mirrored=True) for e in self.entries]
         if sum(e.weight for e in self.entries) <= 0:
             raise DataError("motion dataset: every clip has weight 0")
         self.control_hz = float(control_hz)
@@ -165,14 +169,15 @@ class MotionLibrary:
             dataset = ensure_builtin(cfg.motion.cache_dir)
         return cls(read_dataset(dataset), cfg.env.control_hz, cfg.env.amp_history,
                    (cfg.env.min_object_distance, cfg.env.max_object_distance),
-                   cfg.motion.locomotion_goal)  # fmt: skip
+                   cfg.motion.locomotion_goal, cfg.motion.mirror)  # fmt: skip
 
     def __len__(self) -> int:
         return len(self.entries)
 
     def clip(self, i: int) -> MotionClip:
         """Returns clip `i` (loaded on first use, then cached)."""
-        return _cached_clip(self.entries[i].path)
+        entry = self.entries[i]
+        return _cached_mirror(entry.path) if entry.mirrored else _cached_clip(entry.path)
 
     def _build(self) -> dict[str, np.ndarray]:
         """Returns (and caches) the concatenated per-frame arrays of every clip at the control rate."""
@@ -293,6 +298,11 @@ def _object_features(
 @lru_cache(maxsize=512)
 def _cached_clip(path: Path) -> MotionClip:
     return load_clip(path)
+
+
+@lru_cache(maxsize=64)
+def _cached_mirror(path: Path) -> MotionClip:
+    return mirror_clip(_cached_clip(path))
 
 
 def _clip_frames(clip: MotionClip, hz: float, index: int) -> dict[str, np.ndarray]:

@@ -135,3 +135,14 @@ def test_locomotion_objects_are_placed_ahead_of_the_walk(goal: str) -> None:
 def test_unknown_locomotion_goal_is_an_error() -> None:
     with pytest.raises(DataError, match="locomotion_goal"):
         MotionLibrary([(BUILTIN_WALK, 1.0)], locomotion_goal="behind")
+
+
+def test_mirror_adds_the_reflection_of_every_clip(dataset: Path) -> None:
+    plain = MotionLibrary(read_dataset(dataset))
+    both = MotionLibrary(read_dataset(dataset), mirror=True)
+    assert len(both) == 2 * len(plain)
+    assert [e.name for e in both.entries[len(plain) :]] == [e.name + "_mirrored" for e in plain.entries]
+    fr, fm = plain._build(), both._build()
+    n = len(fr["root_pos"])
+    np.testing.assert_allclose(fm["root_pos"][n:, 1], -fr["root_pos"][:, 1])
+    np.testing.assert_allclose(fm["features"][n:, F.ROOT_HEIGHT], fr["features"][:, F.ROOT_HEIGHT])
