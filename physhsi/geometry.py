@@ -186,9 +186,40 @@ def heading_quat_inv(q: np.ndarray) -> np.ndarray:
 
 def tan_norm(q: np.ndarray) -> np.ndarray:
     """Returns the 6-D tangent-normal encoding [..., 6] = rotate(q, x) ‖ rotate(q, z) of `q` [..., 4]."""
-    tan = quat_rotate(q, np.array([1.0, 0.0, 0.0]))
-    norm = quat_rotate(q, np.array([0.0, 0.0, 1.0]))
-    return np.concatenate([tan, norm], axis=-1)
+    q = _arr(q)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    out = np.empty((*q.shape[:-1], 6))
+    # Closed form of the rotation matrix's first and third columns: ~4x cheaper than two quat_rotate calls.
+    out[..., 0] = 1.0 - 2.0 * (y * y + z * z)
+    out[..., 1] = 2.0 * (x * y + w * z)
+    out[..., 2] = 2.0 * (x * z - w * y)
+    out[..., 3] = 2.0 * (x * z + w * y)
+    out[..., 4] = 2.0 * (y * z - w * x)
+    out[..., 5] = 1.0 - 2.0 * (x * x + y * y)
+    return out
+
+
+def heading_cos_sin(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Returns (cos, sin) [...] of the heading (`heading_angle`) of rotations `q` [..., 4], without trig;
+    (1, 0) where the x axis is vertical (as atan2(0, 0) = 0)."""
+    q = _arr(q)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    hx, hy = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z)
+    n = np.sqrt(hx * hx + hy * hy)
+    flat = n > _EPS
+    safe = np.where(flat, n, 1.0)
+    return np.where(flat, hx / safe, 1.0), np.where(flat, hy / safe, 0.0)
+
+
+def rotate_into_heading(cos: np.ndarray, sin: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Returns world vectors `v` [..., 3] in the heading frame given by (cos, sin) [...] of its yaw (the
+    same as quat_rotate(heading_quat_inv(q), v), as one 2-D rotation)."""
+    v = _arr(v)
+    out = np.empty(np.broadcast_shapes(v.shape, (*np.shape(cos), 3)))
+    out[..., 0] = cos * v[..., 0] + sin * v[..., 1]
+    out[..., 1] = cos * v[..., 1] - sin * v[..., 0]
+    out[..., 2] = v[..., 2]
+    return out
 
 
 def yaw_quat(yaw: np.ndarray) -> np.ndarray:

@@ -60,6 +60,11 @@ class ReferenceState:
 ResetStateSampler = Callable[[np.random.Generator], ReferenceState]
 
 
+# Episodes start their MuJoCo clock here, not at 0: MuJoCo's instability reset sets time to 0, so a reset
+# shows as the clock running backwards (`step`), even one in the very first substep of an episode.
+EPISODE_START_TIME = 1.0  # s
+
+
 @dataclass
 class _Slot:
     template: SceneTemplate
@@ -153,6 +158,7 @@ class EnvCore:
         mass = float(rng.uniform(*self.cfg.task.box_mass_range)) if self.task.vary_mass else None
         slot.scaler.apply(scale, mass)
         mujoco.mj_resetData(slot.model, slot.data)
+        slot.data.time = EPISODE_START_TIME
         if self.task.free_object:
             mujoco.mj_setConst(slot.model, slot.data)  # mass changed: refresh derived constants
         self.bbox = object_bbox(slot.template.obj, scale)
@@ -292,9 +298,9 @@ class EnvCore:
         slot.data.ctrl[:] = ctrl
         expected = slot.data.time + (self.substeps - 0.5) * slot.model.opt.timestep
         mujoco.mj_step(slot.model, slot.data, nstep=self.substeps)
-        # MuJoCo resets the state (time included) when positions, velocities or accelerations blow up;
-        # that transition is garbage, so the episode ends as a failure rather than continuing from a
-        # teleported pose. One float comparison: reading the warning counters cost ~8% of a step.
+        # MuJoCo resets the state (time to 0) when positions, velocities or accelerations blow up; that
+        # transition is garbage, so the episode ends as a failure rather than continuing from a teleported
+        # pose. One float comparison (0.4 us): reading the warning counters cost 33 us, a third of the physics.
         self.diverged = slot.data.time < expected or not np.isfinite(slot.data.qpos).all()
         # mj_step leaves body poses one substep stale; features need poses consistent with qpos.
         mujoco.mj_kinematics(slot.model, slot.data)

@@ -104,8 +104,8 @@ def joint_rotation_features(dof_pos: np.ndarray) -> np.ndarray:
 
 def to_heading_frame(root_pos: np.ndarray, root_quat: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Returns world points [N, K, 3] expressed relative to the root in its heading frame [N, K, 3] (m)."""
-    inv = geo.heading_quat_inv(root_quat)[:, None, :]
-    return geo.quat_rotate(inv, points - root_pos[:, None, :])
+    c, s = geo.heading_cos_sin(root_quat)
+    return geo.rotate_into_heading(c[:, None], s[:, None], points - root_pos[:, None, :])
 
 
 def box_corners(center: np.ndarray, quat: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -146,18 +146,26 @@ def state_features(
     dof_pos, dof_vel = _batch("dof_pos", dof_pos, (28,), n), _batch("dof_vel", dof_vel, (28,), n)
     key_pos = _batch("key_pos", key_pos, (4, 3), n)
     obj_pos, obj_quat = _batch("obj_pos", obj_pos, (3,), n), _batch("obj_quat", obj_quat, (4,), n)
-    inv = geo.heading_quat_inv(root_quat)
+    # Everything is seen from the heading frame: one 2-D rotation by -yaw (cheaper than quaternions).
+    c, s = geo.heading_cos_sin(root_quat)
+    cn, sn = c[:, None], s[:, None]
     out = np.empty((n, STATE_DIM), dtype=np.float32)
     out[:, ROOT_HEIGHT] = root_pos[:, 2:3]
-    out[:, ROOT_ROT] = geo.tan_norm(geo.quat_mul(inv, root_quat))
-    out[:, ROOT_LINVEL] = geo.quat_rotate(inv, lin)
-    out[:, ROOT_ANGVEL] = geo.quat_rotate(inv, ang)
+    out[:, ROOT_ROT] = _tan_norm_in_heading(c, s, root_quat)
+    out[:, ROOT_LINVEL] = geo.rotate_into_heading(c, s, lin)
+    out[:, ROOT_ANGVEL] = geo.rotate_into_heading(c, s, ang)
     out[:, JOINT_ROT] = joint_rotation_features(dof_pos)
     out[:, DOF_VEL] = dof_vel
-    out[:, KEY_POS] = to_heading_frame(root_pos, root_quat, key_pos).reshape(n, 12)
-    out[:, OBJ_POS] = geo.quat_rotate(inv, obj_pos - root_pos)
-    out[:, OBJ_ROT] = geo.tan_norm(geo.quat_mul(inv, obj_quat))
+    out[:, KEY_POS] = geo.rotate_into_heading(cn, sn, key_pos - root_pos[:, None, :]).reshape(n, 12)
+    out[:, OBJ_POS] = geo.rotate_into_heading(c, s, obj_pos - root_pos)
+    out[:, OBJ_ROT] = _tan_norm_in_heading(c, s, obj_quat)
     return out
+
+
+def _tan_norm_in_heading(c: np.ndarray, s: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Returns tan_norm(heading_inv ⊗ q) [N, 6]: q's x and z axes [N, 3] each, in the heading frame."""
+    tn = geo.tan_norm(q).reshape(-1, 2, 3)
+    return geo.rotate_into_heading(c[:, None], s[:, None], tn).reshape(-1, 6)
 
 
 def amp_observation(history: np.ndarray) -> np.ndarray:
@@ -195,6 +203,8 @@ def carry_goal(
     """Returns carry goal features float32 [N, 33]: box target, box corners, box velocities (world in)."""
     n = len(root_pos)
     pts = to_heading_frame(root_pos, root_quat, np.concatenate([target[:, None], corners], axis=1))
-    inv = geo.heading_quat_inv(root_quat)
-    vel = np.concatenate([geo.quat_rotate(inv, box_linvel), geo.quat_rotate(inv, box_angvel)], axis=1)
+    c, s = geo.heading_cos_sin(root_quat)
+    vel = np.concatenate(
+        [geo.rotate_into_heading(c, s, box_linvel), geo.rotate_into_heading(c, s, box_angvel)], axis=1
+    )
     return np.concatenate([pts.reshape(n, -1), vel], axis=1).astype(np.float32)
