@@ -65,6 +65,7 @@ RULES: tuple[Rule, ...] = _rules(
         "ppo.action_log_std_final": _finite_any(),
         "ppo.action_std_warmup_samples": at_least(0),
         "ppo.bc_starts": at_least(0),
+        "env.physics_threads": at_least(1),
         "ppo.bc_epochs": at_least(1),
         "ppo.learning_rate": above(0),
         "ppo.kl_target": at_least(0),

@@ -18,6 +18,9 @@ class EnvConfig:
     sim_hz: int = 120  # physics rate; 120 Hz as ASE (1/60 s x 2 substeps)
     control_hz: int = 30  # policy rate
     num_envs: int = 16  # environments stepped by one vector env (one actor)
+    # Threads stepping one vector env's physics (MuJoCo releases the GIL); 1 = the actor's own thread.
+    # Worth it where an actor has spare cores (bench/physics_threads.py); on 2 shared cores it is not.
+    physics_threads: int = 1
     termination_height: float = 0.20  # any body but feet and hands below this ends the episode
     box_termination_height: float = 0.30  # carry: box below this (after lifting, away from target) ends it
     rsi_prob: float = 0.5  # probability of reference-state init (else default standing reset)

@@ -112,6 +112,7 @@ class EnvCore:
         self.slot: _Slot | None = None
         self.elapsed = 0
         self.diverged = False
+        self._expected_time = 0.0
         self.obj_targets_local = np.zeros((2, 3))
         self.targets_world = np.zeros((2, 3))
         self.bbox = (np.zeros(3), np.zeros(3))
@@ -291,19 +292,35 @@ class EnvCore:
     # -- step -------------------------------------------------------------------------------------------
     def step(self, ctrl: np.ndarray) -> None:
         """Applies PD targets `ctrl` [28] (rad) for one control step (cfg.substeps physics steps)."""
+        self.pre_step(ctrl)
+        self.physics()
+        self.post_step()
+
+    def pre_step(self, ctrl: np.ndarray) -> None:
+        """The Python part before the physics: perturbations, PD targets `ctrl` [28] (rad)."""
         slot = self.slot
         assert slot is not None, "reset() first"
         self.elapsed += 1
         self._perturb()
         slot.data.ctrl[:] = ctrl
-        expected = slot.data.time + (self.substeps - 0.5) * slot.model.opt.timestep
+        self._expected_time = slot.data.time + (self.substeps - 0.5) * slot.model.opt.timestep
+
+    def physics(self) -> None:
+        """The substeps and the body poses; MuJoCo calls only (they release the GIL: threads may run
+        several envs' `physics` at once)."""
+        slot = self.slot
+        assert slot is not None
         mujoco.mj_step(slot.model, slot.data, nstep=self.substeps)
+        # mj_step leaves body poses one substep stale; features need poses consistent with qpos.
+        mujoco.mj_kinematics(slot.model, slot.data)
+
+    def post_step(self) -> None:
+        """Flags divergence after `physics`."""
+        data = self.slot.data  # type: ignore[union-attr]
         # MuJoCo resets the state (time to 0) when positions, velocities or accelerations blow up; that
         # transition is garbage, so the episode ends as a failure rather than continuing from a teleported
         # pose. One float comparison (0.4 us): reading the warning counters cost 33 us, a third of the physics.
-        self.diverged = slot.data.time < expected or not np.isfinite(slot.data.qpos).all()
-        # mj_step leaves body poses one substep stale; features need poses consistent with qpos.
-        mujoco.mj_kinematics(slot.model, slot.data)
+        self.diverged = data.time < self._expected_time or not np.isfinite(data.qpos).all()
 
     def _perturb(self) -> None:
         sch, slot = self.schedule, self.slot

@@ -9,6 +9,7 @@ offset + scale * a (rad).
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -49,6 +50,11 @@ class VecStep:
     def done(self) -> np.ndarray:
         """Returns terminated | truncated [M] bool."""
         return self.terminated | self.truncated
+
+
+def _physics(cores: list[EnvCore]) -> None:
+    for core in cores:
+        core.physics()
 
 
 def _take(raw: RawBatch, idx: np.ndarray) -> RawBatch:
@@ -97,6 +103,10 @@ class VecEnv:
         self.prev = RawBatch.zeros(num_envs)
         self.history = np.zeros((num_envs, self.history_len, F.STATE_DIM), np.float32)
         self.obs = np.zeros((num_envs, self.obs_dim), np.float32)
+        threads = min(cfg.env.physics_threads, num_envs)
+        # Physics of M envs on a thread pool (MuJoCo releases the GIL); 1 = the calling thread only.
+        self._pool = ThreadPoolExecutor(threads, thread_name_prefix="physics") if threads > 1 else None
+        self._chunks = [self.cores[k::threads] for k in range(threads)]
         self.returns = np.zeros(num_envs)
         self.succeeded = np.zeros(num_envs, bool)
         self.lifted_ever = np.zeros(num_envs, bool)
@@ -147,8 +157,16 @@ class VecEnv:
         """Steps every env one control step with `actions` [M, 28] and auto-resets finished episodes."""
         ctrl = self._targets(actions)
         self.raw.copy_into(self.prev)
+        if self._pool is None:
+            for core, c in zip(self.cores, ctrl, strict=True):
+                core.step(c)
+        else:
+            for core, c in zip(self.cores, ctrl, strict=True):
+                core.pre_step(c)
+            list(self._pool.map(_physics, self._chunks))
+            for core in self.cores:
+                core.post_step()
         for i, core in enumerate(self.cores):
-            core.step(ctrl[i])
             core.write_step(self.raw, i)
             if core.object_moved:
                 core.write_episode(self.raw, i)

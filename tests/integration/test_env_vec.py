@@ -144,3 +144,19 @@ def test_unstable_simulation_ends_the_episode_as_a_failure() -> None:
     step = envs.step(np.zeros((2, 28)))
     assert step.terminated.tolist() == [True, False]
     assert np.isfinite(step.obs).all()  # env 0 was reset to a fresh episode
+
+
+def test_physics_threads_give_the_same_trajectories_as_one_thread() -> None:
+    from physhsi.config import load_config
+    from physhsi.envs import make_vec_env
+
+    runs = []
+    for threads in (1, 3):
+        cfg = load_config("configs/smoke.yaml", [f"env.physics_threads={threads}", "env.rsi_prob=0"])
+        envs = make_vec_env("sit", cfg, 5, seed=7)
+        assert (envs._pool is None) == (threads == 1)
+        envs.reset()
+        rng = np.random.default_rng(0)
+        obs = [envs.step(rng.uniform(-0.3, 0.3, size=(5, 28))).obs for _ in range(25)]
+        runs.append(np.stack(obs))
+    np.testing.assert_array_equal(runs[0], runs[1])
