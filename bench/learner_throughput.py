@@ -100,14 +100,19 @@ def fill(learner: Learner, rng: np.random.Generator, seq: int) -> int:
     return seq
 
 
-def bench_update(cfg: Config, device: torch.device) -> dict[str, float]:
+def bench_update(cfg: Config, device: torch.device, compiled: bool = False) -> dict[str, float]:
     """Returns seconds, samples and matmul FLOPs of one steady-state update.
 
-    Update 1 is a warm-up (fills the demo pool and the replay buffer), update 2 counts FLOPs (the counter
-    slows it down), update 3 is timed.
+    Update 1 is a warm-up (fills the demo pool and the replay buffer; with `compiled`, also compiles),
+    update 2 counts FLOPs (the counter slows it down), update 3 is timed. `compiled` runs the policy and
+    value MLPs through `torch.compile` (the discriminator stays eager: its gradient penalty needs double
+    backward, which compiled graphs do not support).
     """
     rng = np.random.default_rng(0)
     learner = Learner(cfg, OBS_DIM, AMP_DIM, lambda n, r: r.standard_normal((n, AMP_DIM)), str(device))
+    if compiled:
+        learner.nets.policy.net = torch.compile(learner.nets.policy.net)  # type: ignore[assignment]
+        learner.nets.value_net = torch.compile(learner.nets.value_net)  # type: ignore[assignment]
     seq = fill(learner, rng, 0)
     learner.update()
     seq = fill(learner, rng, seq)
@@ -146,6 +151,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     parser.add_argument("--quick", action="store_true", help="small batch, finishes in < 30 s")
     parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    parser.add_argument("--compile", action="store_true", help="also time the update with torch.compile")
     args = parser.parse_args()
     device = torch.device(args.device)
     cfg = bench_config(args.quick)
@@ -161,6 +167,12 @@ def main() -> None:
           f"samples/s; {upd['flops'] / 1e12:.3f} TFLOP matmul -> {achieved:.1f} GFLOP/s "
           f"= {100 * achieved / peak:.0f}% of matmul peak")  # fmt: skip
     print(f"inference M=64, 1 thread: {infer * 1e3:.3f} ms per call = {infer / 64 * 1e6:.1f} us per env")
+    if args.compile:
+        t0 = time.perf_counter()
+        comp = bench_update(cfg, device, compiled=True)
+        print(f"torch.compile (policy + value MLPs): update {comp['seconds']:.2f} s vs eager "
+              f"{upd['seconds']:.2f} s = {upd['seconds'] / comp['seconds']:.2f}x "
+              f"(whole bench incl. compiling {time.perf_counter() - t0:.0f} s)")  # fmt: skip
 
 
 if __name__ == "__main__":
