@@ -31,8 +31,8 @@ import torch
 from physhsi.config import Config, load_config
 from physhsi.envs import demo_sampler, make_vec_env, rsi_sampler
 from physhsi.envs import features as F
-from physhsi.envs.core import ReferenceState
-from physhsi.envs.motion_hooks import task_motion_library
+from physhsi.envs.imitation_data import pose_action
+from physhsi.envs.motion_hooks import reference_state, task_motion_library
 from physhsi.humanoid import constants as C
 
 
@@ -124,7 +124,8 @@ def check_rsi(cfg: Config, task: str, n: int, reseat: bool = True) -> dict[str, 
 
 
 def pd_tracked_transitions(cfg: Config, task: str, n_starts: int, steps: int) -> np.ndarray:
-    """Returns agent AMP observations [N, Da] of a PD controller tracking clip frames from RSI starts."""
+    """Returns agent AMP observations [N, Da] of a PD controller tracking clip frames from RSI starts
+    (reference states and object placements exactly as the env's RSI draws them)."""
     library = task_motion_library(cfg)
     fr = library._build()
     rng = np.random.default_rng(5)
@@ -133,16 +134,12 @@ def pd_tracked_transitions(cfg: Config, task: str, n_starts: int, steps: int) ->
     core = venv.cores[0]
     rows: list[np.ndarray] = []
     for _ in range(n_starts):
-        g = int(library._sample_frames(1, rng, 0)[0])
+        ref, g = reference_state(library, rng, cfg)
         end = int(fr["start"][fr["clip"][g]] + fr["length"][fr["clip"][g]])
-        ref = ReferenceState(fr["root_pos"][g], fr["root_quat"][g], fr["root_linvel"][g],
-                             fr["root_angvel"][g], fr["dof_pos"][g], fr["dof_vel"][g])  # fmt: skip
         core.sampler = lambda _r, ref=ref: ref
-        venv._reset_envs(np.array([0]), use_rsi=True)
+        venv.reset_env(0, use_rsi=True)
         for k in range(1, min(steps, end - g)):
-            out = venv.step(
-                ((fr["dof_pos"][min(g + k + LOOKAHEAD, end - 1)] - C.ACTION_OFFSET) / C.ACTION_SCALE)[None]
-            )
+            out = venv.step(pose_action(fr["dof_pos"][min(g + k + LOOKAHEAD, end - 1)])[None])
             rows.append(out.amp_obs[0])
             if out.terminated[0]:
                 break
