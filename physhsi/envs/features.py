@@ -65,6 +65,11 @@ CARRY_CORNERS = slice(3, 27)
 CARRY_BOX_LINVEL = slice(27, 30)
 CARRY_BOX_ANGVEL = slice(30, 33)
 
+# Every observation and discriminator feature is clipped to +-FEATURE_LIMIT by the vector env: a state
+# that blew up numerically ends its episode (tasks.exploded), but its last transition is still recorded
+# and must stay inside the learner's wire limits (service.max_abs_obs, 1e4).
+FEATURE_LIMIT = 1000.0
+
 _CORNER_BITS = np.array([[(k >> d) & 1 for d in range(3)] for k in range(8)], dtype=np.float64)  # [8,3]
 
 

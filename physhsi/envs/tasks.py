@@ -103,6 +103,16 @@ def fallen(b: RawBatch, cfg: Config) -> np.ndarray:
     return low & (b.elapsed > 1)
 
 
+# m/s and rad/s: no humanoid body or joint legitimately moves this fast (mocap joints stay under 25 rad/s).
+MAX_SPEED = 200.0
+
+
+def exploded(b: RawBatch) -> np.ndarray:
+    """Returns bool [M]: a humanoid velocity beyond MAX_SPEED, a numerical blow-up that MuJoCo's own
+    instability reset (at 1e10) did not catch; such an episode ends as a failure."""
+    return ~(np.abs(b.qvel) <= MAX_SPEED).all(axis=1)  # NaN counts as exploded
+
+
 def box_low(b: RawBatch, cfg: Config) -> np.ndarray:
     """Returns bool [M]: the lowest box corner is within `cfg.env.box_termination_height` of the ground."""
     return np.min(b.corners()[:, :, 2], axis=1) < cfg.env.box_termination_height

@@ -171,11 +171,12 @@ class VecEnv:
             if core.object_moved:
                 core.write_episode(self.raw, i)
         raw, cfg = self.raw, self.cfg
-        state = raw.state()
-        obs = np.concatenate([state, self.task.goal(raw)], axis=1)
+        state = np.clip(raw.state(), -F.FEATURE_LIMIT, F.FEATURE_LIMIT)
+        obs = np.clip(np.concatenate([state, self.task.goal(raw)], axis=1), -F.FEATURE_LIMIT, F.FEATURE_LIMIT)
         reward = self.task.reward(self.prev, raw, self.dt, cfg).astype(np.float32)
         success = self.task.success(raw, cfg)
-        terminated = tasks.fallen(raw, cfg) | np.array([c.diverged for c in self.cores])
+        diverged = np.array([c.diverged for c in self.cores]) | tasks.exploded(raw)
+        terminated = tasks.fallen(raw, cfg) | diverged
         if self.task.carries:
             self.lifted_ever |= ~tasks.box_low(raw, cfg)
             terminated |= tasks.box_failure(raw, cfg, self.lifted_ever)
