@@ -17,7 +17,10 @@ import numpy as np
 
 from physhsi.config import Config
 from physhsi.envs.motion_hooks import reference_state, task_motion_library
+from physhsi.errors import DataError
 from physhsi.humanoid import constants as C
+
+MAX_TRIES = 200  # reference starts tried per rollout before the dataset is called unusable
 
 
 def pose_action(dof_pos: np.ndarray) -> np.ndarray:
@@ -33,6 +36,7 @@ def tracking_pairs(
     reference starts of cfg's task; the executed action adds N(0, u^2), u ~ U(0, noise) per start."""
     from physhsi.envs import make_vec_env
 
+    envs = max(1, min(envs, starts))
     library = task_motion_library(cfg)
     fr = library._build()
     rng = np.random.default_rng(seed)
@@ -49,13 +53,18 @@ def tracking_pairs(
     def start(i: int) -> None:
         nonlocal begun
         core = venv.cores[i]
-        while True:
+        for _ in range(MAX_TRIES):
             ref, g = reference_state(library, rng, cfg)
             core.sampler = lambda _rng, ref=ref: ref
             rejected = core.rejected_starts
             venv.reset_env(i, use_rsi=True)
             if core.rejected_starts == rejected:  # a rejected start became a default start: no labels
                 break
+        else:
+            raise DataError(
+                f"motion.dataset {cfg.motion.dataset!r}: {MAX_TRIES} reference starts in a row penetrated "
+                f"or floated on the {cfg.task.name} objects; nothing to clone (ppo.bc_starts)"
+            )
         clip = fr["clip"][g]
         frame[i], end[i] = g, fr["start"][clip] + fr["length"][clip]
         left[i], scale[i] = steps, rng.uniform(0.0, noise)
