@@ -263,7 +263,7 @@ class EnvCore:
         )
         dmin, dmax = dist or (self.cfg.env.min_object_distance, self.cfg.env.max_object_distance)
         r = max(float(self.rng.uniform(dmin, dmax)), radius + CLEARANCE)
-        ang, yaw = self.rng.uniform(-np.pi, np.pi, size=2)
+        ang, yaw = self.rng.uniform(-np.pi, np.pi, size=2)  # both drawn always: same random stream
         ang = ang if bearing is None else bearing
         pos = np.array([center[0] + r * np.cos(ang), center[1] + r * np.sin(ang), 0.0])
         self._place_object(pos, geo.yaw_quat(np.array(yaw)))

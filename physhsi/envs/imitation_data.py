@@ -13,6 +13,8 @@ for about a second before it drifts: a gait PPO can stabilise, where a standing 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from physhsi.config import Config
@@ -27,6 +29,22 @@ def pose_action(dof_pos: np.ndarray) -> np.ndarray:
     """Returns the normalized action [.., 28] whose PD targets are the joint angles `dof_pos` [.., 28] (rad),
     clipped to the action range [-1, 1]."""
     return np.clip((dof_pos - C.ACTION_OFFSET) / C.ACTION_SCALE, -1.0, 1.0).astype(np.float32)
+
+
+def _labelled_start(venv: Any, i: int, library: Any, rng: np.random.Generator, cfg: Config) -> int:
+    """Resets env `i` of `venv` to a reference state that was not rejected; returns its global frame."""
+    core = venv.cores[i]
+    for _ in range(MAX_TRIES):
+        ref, g = reference_state(library, rng, cfg)
+        core.sampler = lambda _rng, ref=ref: ref
+        rejected = core.rejected_starts
+        venv.reset_env(i, use_rsi=True)
+        if core.rejected_starts == rejected:  # a rejected start became a default start: no labels
+            return g
+    raise DataError(
+        f"motion.dataset {cfg.motion.dataset!r}: {MAX_TRIES} reference starts in a row penetrated "
+        f"or floated on the {cfg.task.name} objects; nothing to clone (ppo.bc_starts)"
+    )
 
 
 def tracking_pairs(
@@ -52,19 +70,7 @@ def tracking_pairs(
 
     def start(i: int) -> None:
         nonlocal begun
-        core = venv.cores[i]
-        for _ in range(MAX_TRIES):
-            ref, g = reference_state(library, rng, cfg)
-            core.sampler = lambda _rng, ref=ref: ref
-            rejected = core.rejected_starts
-            venv.reset_env(i, use_rsi=True)
-            if core.rejected_starts == rejected:  # a rejected start became a default start: no labels
-                break
-        else:
-            raise DataError(
-                f"motion.dataset {cfg.motion.dataset!r}: {MAX_TRIES} reference starts in a row penetrated "
-                f"or floated on the {cfg.task.name} objects; nothing to clone (ppo.bc_starts)"
-            )
+        g = _labelled_start(venv, i, library, rng, cfg)
         clip = fr["clip"][g]
         frame[i], end[i] = g, fr["start"][clip] + fr["length"][clip]
         left[i], scale[i] = steps, rng.uniform(0.0, noise)

@@ -105,8 +105,7 @@ def reference_state(library: Any, rng: np.random.Generator, cfg: Config) -> tupl
         obj_quat=s.obj_quat[0] if has else None,
         obj_bearing=None if has else _bearing(s.obj_pos[0] - s.root_pos[0]),
     )
-    frame = int(library._build()["start"][s.clip[0]] + round(float(s.time[0]) * library.control_hz))
-    return state, frame
+    return state, int(s.frame[0])
 
 
 def _bearing(v: np.ndarray) -> float:

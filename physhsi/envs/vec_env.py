@@ -172,7 +172,8 @@ class VecEnv:
                 core.write_episode(self.raw, i)
         raw, cfg = self.raw, self.cfg
         state = np.clip(raw.state(), -F.FEATURE_LIMIT, F.FEATURE_LIMIT)
-        obs = np.clip(np.concatenate([state, self.task.goal(raw)], axis=1), -F.FEATURE_LIMIT, F.FEATURE_LIMIT)
+        goal = np.clip(self.task.goal(raw), -F.FEATURE_LIMIT, F.FEATURE_LIMIT)
+        obs = np.concatenate([state, goal], axis=1)
         reward = self.task.reward(self.prev, raw, self.dt, cfg).astype(np.float32)
         success = self.task.success(raw, cfg)
         diverged = np.array([c.diverged for c in self.cores]) | tasks.exploded(raw)

@@ -60,7 +60,8 @@ class ClipEntry:
 class ReferenceStates:
     """Sampled full states (world frame; m, rad, s): root_pos [N,3], root_quat [N,4] wxyz, root_linvel
     [N,3], root_angvel [N,3], dof_pos [N,28], dof_vel [N,28], obj_pos [N,3], obj_quat [N,4],
-    has_object [N] (False: random placeholder object), clip [N] index and time [N] (s) in the clip."""
+    has_object [N] (False: random placeholder object), clip [N] index, time [N] (s) in the clip and frame
+    [N], the global frame index into the library's per-frame arrays."""
 
     root_pos: np.ndarray
     root_quat: np.ndarray
@@ -73,6 +74,7 @@ class ReferenceStates:
     has_object: np.ndarray
     clip: np.ndarray
     time: np.ndarray
+    frame: np.ndarray
 
 
 def read_dataset(path: str | Path) -> list[tuple[Path, float]]:
@@ -239,7 +241,7 @@ class MotionLibrary:
         return ReferenceStates(
             fr["root_pos"][g], fr["root_quat"][g], fr["root_linvel"][g], fr["root_angvel"][g],
             fr["dof_pos"][g], fr["dof_vel"][g], obj_pos, obj_quat, has, clip,
-            (g - fr["start"][clip]) / self.control_hz,
+            (g - fr["start"][clip]) / self.control_hz, g,
         )  # fmt: skip
 
     def sample_demo_observations(self, n: int, rng: np.random.Generator) -> np.ndarray:

@@ -117,7 +117,8 @@ def test_locomotion_objects_are_placed_ahead_of_the_walk(goal: str) -> None:
     lib = MotionLibrary([(BUILTIN_WALK, 1.0)], history=2, locomotion_goal=goal)
     fr = lib._build()
     s = lib.sample_reference_states(600, np.random.default_rng(5))
-    g = fr["start"][s.clip] + np.round(s.time * lib.control_hz).astype(int)
+    g = s.frame
+    np.testing.assert_array_equal(g, fr["start"][s.clip] + np.round(s.time * lib.control_hz).astype(int))
     to_obj = s.obj_pos[:, :2] - s.root_pos[:, :2]
     travel = fr["travel"][g]
     assert np.all(np.linalg.norm(travel, axis=1) > 0.99)  # the real walk clip travels everywhere
