@@ -149,6 +149,7 @@ def _make_sink(
 
 def _make_envs(cfg: Config, seed: int) -> VecEnv:
     from physhsi.envs import make_vec_env, rsi_sampler
+    from physhsi.envs.motion_hooks import reference_tracks
 
     return make_vec_env(
         cfg.task.name,
@@ -156,6 +157,7 @@ def _make_envs(cfg: Config, seed: int) -> VecEnv:
         cfg.actors.envs_per_actor,
         seed=seed % (2**31),
         reset_state_sampler=rsi_sampler(cfg),
+        tracking=reference_tracks(cfg),
     )
 
 

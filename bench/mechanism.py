@@ -127,7 +127,7 @@ def pd_tracked_transitions(cfg: Config, task: str, n_starts: int, steps: int) ->
     """Returns agent AMP observations [N, Da] of a PD controller tracking clip frames from RSI starts
     (reference states and object placements exactly as the env's RSI draws them)."""
     library = task_motion_library(cfg)
-    fr = library._build()
+    fr = library.frames()
     rng = np.random.default_rng(5)
     cfg = _with(cfg, "env", rsi_prob=1.0)
     venv = make_vec_env(task, cfg, 1, seed=5, auto_reset=False)

@@ -60,6 +60,7 @@ RULES: tuple[Rule, ...] = _rules(
         "task.episode_seconds": at_least(0),
         "task.target_speed": above(0),
         "task.progress_weight": at_least(0),
+        "task.tracking_weight": at_least(0),
         "task.success_threshold": above(0),
         "ppo.action_log_std": _finite_any(),
         "ppo.action_log_std_final": _finite_any(),

@@ -43,6 +43,10 @@ class TaskConfig:
     # pays almost nothing (0.01-0.14) for the 0-0.5 m/s a beginner shuffles at; the linear term pays in
     # proportion, so the first slow steps towards the object are already rewarded.
     progress_weight: float = 0.0
+    # Weight of a DeepMimic-style tracking term added to the env reward of reference-start episodes while
+    # their clip lasts (physhsi/envs/tracking.py; 0 = the paper). It tells a beginner how the clip goes on
+    # from its start, where the discriminator (perfect on this budget) only says "not a demo".
+    tracking_weight: float = 0.0
     success_threshold: float = 0.20  # m, sit/carry success radius (lie uses 0.30)
     box_mass_range: tuple[float, float] = (2.0, 20.0)  # kg, carry_weights only
 

@@ -55,6 +55,7 @@ class ReferenceState:
     amp_history: np.ndarray | None = None
     anchor: np.ndarray | None = None
     obj_bearing: float | None = None  # world yaw (rad) from the root to a randomly placed object
+    frame: int = -1  # global frame index in the motion library it came from (-1 = none; tracking term)
 
 
 ResetStateSampler = Callable[[np.random.Generator], ReferenceState]
@@ -120,6 +121,7 @@ class EnvCore:
         self.schedule = P.draw_schedule(self.perturb, self.max_steps, self.rng)
         self.object_moved = False
         self.rejected_starts = 0  # reference starts that penetrated the object even when lifted
+        self.ref_frame = -1  # library frame the episode started from (-1 = default start)
 
     # -- slots ------------------------------------------------------------------------------------------
     def _get_slot(self, k: int) -> _Slot:
@@ -186,6 +188,7 @@ class EnvCore:
             bearing = None if ref is None else ref.obj_bearing
             self._place_object_randomly(center=np.asarray(slot.data.qpos[0:3]), bearing=bearing)
         self.amp_history = None if ref is None else ref.amp_history
+        self.ref_frame = -1 if ref is None else ref.frame
         if self.task.free_object:
             self._place_box_target()
         self._update_targets()

@@ -56,7 +56,7 @@ def tracking_pairs(
 
     envs = max(1, min(envs, starts))
     library = task_motion_library(cfg)
-    fr = library._build()
+    fr = library.frames()
     rng = np.random.default_rng(seed)
     venv = make_vec_env(cfg.task.name, cfg, envs, seed=seed, auto_reset=False)
     frame = np.zeros(envs, np.int64)  # global frame index each env is at

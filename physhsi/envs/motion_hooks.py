@@ -20,6 +20,7 @@ from physhsi.config import Config
 from physhsi.envs import features as F
 from physhsi.envs.core import ReferenceState, ResetStateSampler
 from physhsi.envs.tasks import get_task
+from physhsi.envs.tracking import ReferenceTracks
 from physhsi.errors import DataError
 
 # Built-in clip names start with their skill: idle_*, walk_*, sit_*, lie_*, carry_*.
@@ -104,8 +105,19 @@ def reference_state(library: Any, rng: np.random.Generator, cfg: Config) -> tupl
         obj_pos=s.obj_pos[0] if has else None,
         obj_quat=s.obj_quat[0] if has else None,
         obj_bearing=None if has else _bearing(s.obj_pos[0] - s.root_pos[0]),
+        frame=int(s.frame[0]),
     )
     return state, int(s.frame[0])
+
+
+def reference_tracks(cfg: Config) -> ReferenceTracks | None:
+    """Returns the library's per-frame features for the tracking term of reference-start episodes, or
+    None when `task.tracking_weight` or `env.rsi_prob` is 0 (physhsi/envs/tracking.py)."""
+    if cfg.task.tracking_weight <= 0 or cfg.env.rsi_prob <= 0:
+        return None
+    frames = task_motion_library(cfg).frames()
+    clip_last = frames["start"] + frames["length"] - 1
+    return ReferenceTracks(frames["features"], clip_last[frames["clip"]])
 
 
 def _bearing(v: np.ndarray) -> float:

@@ -21,6 +21,7 @@ from physhsi.envs.batch import RawBatch
 from physhsi.envs.core import EnvCore, ResetStateSampler
 from physhsi.envs.perturb import PerturbConfig
 from physhsi.envs.scene_model import SceneTemplate, build_templates
+from physhsi.envs.tracking import ReferenceTracks
 from physhsi.humanoid import constants as C
 from physhsi.seeding import derive_seed
 
@@ -75,10 +76,12 @@ class VecEnv:
         reset_state_sampler: ResetStateSampler | None = None,
         templates: list[SceneTemplate] | None = None,
         auto_reset: bool = True,
+        tracking: ReferenceTracks | None = None,
     ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs: must be >= 1, got {num_envs}")
         self.task, self.cfg, self.num_envs, self.auto_reset = task, cfg, num_envs, auto_reset
+        self.tracking = tracking  # the clip frames reference starts are rewarded for following, or None
         self.seed = cfg.env.seed if seed is None else seed
         self.perturb = perturb or PerturbConfig()
         self.dt = 1.0 / cfg.env.control_hz
@@ -110,6 +113,7 @@ class VecEnv:
         self.returns = np.zeros(num_envs)
         self.succeeded = np.zeros(num_envs, bool)
         self.lifted_ever = np.zeros(num_envs, bool)
+        self.ref_frame = np.full(num_envs, -1, np.int64)  # library frame each episode started from
 
     def seed_env(self, i: int, seed: int) -> None:
         """Re-seeds env `i`'s random stream (resets, placements, perturbations)."""
@@ -131,6 +135,7 @@ class VecEnv:
             core.reset(use_rsi)
             core.write_step(self.raw, i)
             core.write_episode(self.raw, i)
+            self.ref_frame[i] = core.ref_frame
         sub = _take(self.raw, idx)
         state = sub.state()
         self.obs[idx] = np.concatenate([state, self.task.goal(sub)], axis=1)
@@ -175,6 +180,8 @@ class VecEnv:
         goal = np.clip(self.task.goal(raw), -F.FEATURE_LIMIT, F.FEATURE_LIMIT)
         obs = np.concatenate([state, goal], axis=1)
         reward = self.task.reward(self.prev, raw, self.dt, cfg).astype(np.float32)
+        if self.tracking is not None:
+            reward += self.tracking.bonus(cfg.task.tracking_weight, state, self.ref_frame, raw.elapsed)
         success = self.task.success(raw, cfg)
         diverged = np.array([c.diverged for c in self.cores]) | tasks.exploded(raw)
         terminated = tasks.fallen(raw, cfg) | diverged

@@ -181,6 +181,11 @@ class MotionLibrary:
         entry = self.entries[i]
         return _cached_mirror(entry.path) if entry.mirrored else _cached_clip(entry.path)
 
+    def frames(self) -> dict[str, np.ndarray]:
+        """Returns the per-frame arrays of every clip at the control rate (read-only by convention):
+        per frame `features` [G, 114], `clip` [G], root and DoF states, ...; per clip `start`, `length`."""
+        return self._build()
+
     def _build(self) -> dict[str, np.ndarray]:
         """Returns (and caches) the concatenated per-frame arrays of every clip at the control rate."""
         if self._frames is not None:
