@@ -72,7 +72,7 @@ def main() -> None:
         lib = MotionLibrary(read_dataset(dataset), control_hz=30, history=2)
         index_ms = (time.perf_counter() - t) * 1e3
         t = time.perf_counter()
-        lib._build()
+        lib.frames()
         build_s = time.perf_counter() - t
         demo_ms = _time(lambda: lib.sample_demo_observations(4096, rng), repeats)
         rsi_ms = _time(lambda: lib.sample_reference_states(4096, rng), repeats)

@@ -18,7 +18,7 @@ def test_labels_are_the_next_clip_poses_and_observations_start_on_the_clip() -> 
     obs, act = tracking_pairs(cfg, starts=6, seed=1, steps=5, noise=0.0, envs=3)
     assert obs.shape[1] == observation_dims(cfg)[0] and act.shape == (len(obs), C.NUM_DOFS)
     assert 6 <= len(obs) <= 6 * 5 and np.isfinite(obs).all()
-    fr = task_motion_library(cfg)._build()
+    fr = task_motion_library(cfg).frames()
     clip_actions = pose_action(fr["dof_pos"])
     nearest = np.min(np.abs(act[:, None, :] - clip_actions[None]).max(-1), axis=1)
     np.testing.assert_allclose(nearest, 0.0, atol=1e-6)  # every label is a clip pose
@@ -28,7 +28,7 @@ def test_labels_are_the_next_clip_poses_and_observations_start_on_the_clip() -> 
 def test_next_pose_labels_track_the_clip_better_than_holding_the_pose() -> None:
     cfg = load_config("configs/smoke.yaml", ["env.rsi_prob=1.0"])
     library = task_motion_library(cfg)
-    fr = library._build()
+    fr = library.frames()
     rng = np.random.default_rng(2)
     venv = make_vec_env("sit", cfg, 1, seed=2, auto_reset=False)
     core, err_track, err_hold = venv.cores[0], [], []
@@ -50,7 +50,7 @@ def test_next_pose_labels_track_the_clip_better_than_holding_the_pose() -> None:
 def test_locomotion_starts_put_the_object_ahead_of_the_walk() -> None:
     cfg = load_config("configs/smoke.yaml", ["env.rsi_prob=1.0", "env.min_object_distance=2.0"])
     library = task_motion_library(cfg)
-    fr = library._build()
+    fr = library.frames()
     rng = np.random.default_rng(3)
     venv = make_vec_env("sit", cfg, 1, seed=3, auto_reset=False)
     core, cosines = venv.cores[0], []

@@ -115,7 +115,7 @@ BUILTIN_WALK = Path(__file__).parents[2] / "physhsi/data/motions/walk_amp_humano
 @pytest.mark.parametrize("goal", ["ahead", "random"])
 def test_locomotion_objects_are_placed_ahead_of_the_walk(goal: str) -> None:
     lib = MotionLibrary([(BUILTIN_WALK, 1.0)], history=2, locomotion_goal=goal)
-    fr = lib._build()
+    fr = lib.frames()
     s = lib.sample_reference_states(600, np.random.default_rng(5))
     g = s.frame
     np.testing.assert_array_equal(g, fr["start"][s.clip] + np.round(s.time * lib.control_hz).astype(int))
@@ -143,7 +143,7 @@ def test_mirror_adds_the_reflection_of_every_clip(dataset: Path) -> None:
     both = MotionLibrary(read_dataset(dataset), mirror=True)
     assert len(both) == 2 * len(plain)
     assert [e.name for e in both.entries[len(plain) :]] == [e.name + "_mirrored" for e in plain.entries]
-    fr, fm = plain._build(), both._build()
+    fr, fm = plain.frames(), both.frames()
     n = len(fr["root_pos"])
     np.testing.assert_allclose(fm["root_pos"][n:, 1], -fr["root_pos"][:, 1])
     np.testing.assert_allclose(fm["features"][n:, F.ROOT_HEIGHT], fr["features"][:, F.ROOT_HEIGHT])
