@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,6 +17,7 @@ from physhsi.humanoid import constants as C
 from physhsi.motion import skeleton as sk
 from physhsi.motion.importers.bvh import import_bvh
 from physhsi.motion.importers.bvh_mapping import name_key, name_side
+from physhsi.motion.importers.retarget import _pelvis_alignment
 
 _M = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # BVH y-up (x, y, z) -> ours (y, z, x)
 FPS = 30.0
@@ -201,6 +203,42 @@ def test_rig_round_trips_to_the_joint_angles_it_holds(rig_name: str, tmp_path: P
     assert dots.min() > 0.9999
     moved = clip.root_pos - clip.root_pos[0]
     np.testing.assert_allclose(moved, root_pos - root_pos[0], atol=2e-3)  # same legs: scale 1
+
+
+def test_spine_on_the_hips_maps_the_torso_to_the_chest(tmp_path: Path) -> None:
+    """A plain rig whose `Spine` has zero offset (on the hips) under the chest the arms hang from: the
+    preset takes the chest, and a --mapping onto the zero-length Spine still aligns the pelvis."""
+    names = _named("Hips", "Chest", "Head", _MIXAMO_LIMBS)
+    joints = rig(names, {"Spine": ("Chest", 0.0), "Neck": ("Head", 0.4)})
+    assert next(j for j in joints if j.name == "Spine").offset.tolist() == [0.0, 0.0, 0.0]
+    path = write_bvh(tmp_path / "spine0.bvh", joints, ["XYZ"], 1.0)
+    _, root_quat, dof = _motion()
+    lines: list[str] = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's 'invalid value encountered in divide' fails the test
+        clip = import_bvh(path, report=lines.append)
+        forced = import_bvh(path, mapping=dict(names, torso="Spine"))
+    assert "mapping preset plain: pelvis=Hips, torso=Chest" in lines[0]
+    err = np.abs(clip.dof_pos - dof)[4:-4]
+    assert err.max() < 0.03, (
+        f"max DoF error {err.max():.3f} rad at {C.DOF_NAMES[int(np.argmax(err.max(axis=0)))]}"
+    )
+    for c in (clip, forced):  # the pelvis frame: up walks past the zero-length bone to the head
+        assert np.abs(np.sum(c.root_quat * root_quat, axis=-1)).min() > 0.9999
+        assert np.isfinite(c.dof_pos).all()
+
+
+def test_pelvis_alignment_walks_past_a_zero_length_torso_bone() -> None:
+    """A source rest pose = ours turned 30 deg about z, with its torso joint moved onto the pelvis: the
+    pelvis alignment is still that turn (the up vector goes to the head), with no numpy warning."""
+    ours = sk.fk(np.zeros(3), geo.quat_identity(), np.zeros(C.NUM_DOFS))[0]
+    turn = geo.quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.array(np.pi / 6))
+    rest = ours @ geo.quat_to_matrix(turn).T
+    rest[C.BODY_INDEX["torso"]] = rest[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        q = _pelvis_alignment(rest, ours, dict(C.BODY_INDEX))
+    assert abs(float(np.dot(q, turn))) == pytest.approx(1.0, abs=1e-9)
 
 
 def test_mapping_override_wins_and_unknown_joint_is_named(tmp_path: Path) -> None:

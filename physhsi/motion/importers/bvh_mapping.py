@@ -3,7 +3,9 @@
 1. Presets, matched on names with any namespace prefix removed (`mixamorig:Hips` -> `Hips`): `mixamo`
    (Spine / Spine1 / Spine2, LeftArm / LeftForeArm, LeftUpLeg / LeftLeg), `cmu` (cgspeed: Spine1, no
    Spine2), `cmu_acclaim` (LeftHip / LeftKnee / LeftShoulder / LeftElbow) and `plain` (Hips, Spine,
-   LeftUpLeg, LeftArm, ...: the common minimal naming). The first preset whose joints all exist wins.
+   LeftUpLeg, LeftArm, ...: the common minimal naming). The first preset whose joints all exist wins;
+   its torso is then the joint both upper arms descend from (the chest), when that lies between the
+   pelvis and the head, since rigs differ in which spine joint the arms hang from.
 2. Otherwise `auto_mapping`: each joint name is split into tokens (camelCase, `_`, `.`, spaces, digits),
    its side read from a `left`/`l`/`right`/`r` token (else from the sign of its rest x offset, left = +x
    as in CMU), and the rest compared with per-body synonyms (difflib ratio, earlier synonyms weigh more).
@@ -111,15 +113,35 @@ def similarity(name: str, body: str) -> float:
     return best
 
 
-def preset_for(names: Sequence[str]) -> tuple[str, dict[str, str]] | None:
-    """Returns (preset name, mapping to the file's own joint names) of the first preset that fits, or None."""
+def preset_for(
+    names: Sequence[str], parents: Sequence[int] | None = None
+) -> tuple[str, dict[str, str]] | None:
+    """Returns (preset name, mapping to the file's own joint names) of the first preset that fits, or None.
+
+    With `parents` (the hierarchy, parents[j] < j, root -1) the torso becomes the upper arms' deepest
+    common ancestor when that is a joint between the pelvis and the head other than the preset's: a
+    `plain` rig whose `Spine` sits on the hips with a chest above it maps its torso to the chest.
+    """
     stripped: dict[str, str] = {}
     for n in names:
         stripped.setdefault(strip_namespace(n), n)
     for label, preset in PRESETS.items():
         if all(j in stripped for j in preset.values()):
-            return label, {body: stripped[j] for body, j in preset.items()}
+            mapping = {body: stripped[j] for body, j in preset.items()}
+            return label, mapping if parents is None else _chest_torso(mapping, names, parents)
     return None
+
+
+def _chest_torso(mapping: dict[str, str], names: Sequence[str], parents: Sequence[int]) -> dict[str, str]:
+    """Returns `mapping` with its torso moved to the arms' common ancestor when that joint is a strict
+    descendant of the pelvis and the head (if mapped) descends from it; else `mapping` unchanged."""
+    chest = _common_ancestor(parents, names, mapping.get("left_upper_arm"), mapping.get("right_upper_arm"))
+    pelvis = names.index(mapping["pelvis"])
+    if chest is None or not _descendant(parents, chest, pelvis):
+        return mapping
+    if "head" in mapping and not _descendant(parents, names.index(mapping["head"]), chest):
+        return mapping
+    return {**mapping, "torso": names[chest]}
 
 
 def _descendant(parents: Sequence[int], child: int, ancestor: int) -> bool:
@@ -244,7 +266,7 @@ def choose_mapping(
 ) -> tuple[str, dict[str, str]]:
     """Returns (how it was chosen: a preset name or 'auto', mapping); DataError naming `where` and the
     bodies that cannot be matched when the skeleton cannot map to ours."""
-    found = preset_for(names)
+    found = preset_for(names, parents)
     if found is not None:
         return found
     mapping = auto_mapping(names, parents, rest)

@@ -4,8 +4,9 @@ Importers parse a file into a `SourceMotion`: a joint tree in a z-up world (metr
 local rotations identity) has the same axes as ours (z up, left = +y). `retarget` then
 
 1. aligns rest poses: for every mapped body b it finds the rotation A_b taking our rest bone direction
-   (towards its mapped child) onto the source's (the pelvis from its hip line and up vector; leaves copy
-   their parent's), so T-pose and arms-down sources both work;
+   (towards its mapped child) onto the source's (the pelvis from its hip line and up vector, the up
+   vector towards the torso or, when that bone has zero length, the head; bodies whose bone has zero
+   length and leaves copy their parent's), so T-pose and arms-down sources both work;
 2. copies rotations through that alignment: our world rotation G_b(t) = S_b(t) S_b(rest)^-1 A_b, with S the
    source world rotation of the mapped joint; local rotations follow from the parents and become DoFs;
 3. scales the root translation by leg length (ours / source's) and puts the clip back on the floor.
@@ -100,13 +101,39 @@ def _arc(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return geo.quat_normalize(np.array([1.0 + d, *c]))
 
 
-def _frame(x: np.ndarray, z: np.ndarray) -> np.ndarray:
+MIN_BONE = 1e-6  # m, rest bones shorter than this have no direction
+_UP_BODIES = ("torso", "head", "left_upper_arm", "right_upper_arm")  # pelvis up: first non-zero bone
+
+
+def _frame(x: np.ndarray, z: np.ndarray) -> np.ndarray | None:
     """Returns the rotation matrix [3, 3] whose columns are (x', y', z) built from a z axis and a roughly
-    perpendicular x direction (Gram-Schmidt)."""
+    perpendicular x direction (Gram-Schmidt), or None when z or the part of x normal to it is shorter
+    than MIN_BONE (no frame)."""
+    if np.linalg.norm(z) < MIN_BONE:
+        return None
     z = z / np.linalg.norm(z)
     x = x - np.dot(x, z) * z
+    if np.linalg.norm(x) < MIN_BONE:
+        return None
     x = x / np.linalg.norm(x)
     return np.stack([x, np.cross(z, x), z], axis=-1)
+
+
+def _pelvis_alignment(rest: np.ndarray, ours: np.ndarray, idx: dict[str, int]) -> np.ndarray:
+    """Returns the pelvis alignment quaternion [4] (world, wxyz) from rest joint positions (source `rest`
+    [J, 3] and our bodies `ours` [15, 3], m, z up): left = right thigh -> left thigh, up = pelvis -> the
+    first of `_UP_BODIES` whose source bone is not zero-length (a `Spine` on the hips is walked past).
+    Identity when the thighs or every up bone are missing or degenerate."""
+    if not {"left_thigh", "right_thigh"} <= idx.keys():
+        return geo.quat_identity()
+    src_left = np.cross(rest[idx["left_thigh"]] - rest[idx["right_thigh"]], [0, 0, 1.0])
+    our_left = np.cross(ours[C.BODY_INDEX["left_thigh"]] - ours[C.BODY_INDEX["right_thigh"]], [0, 0, 1.0])
+    for body in (b for b in _UP_BODIES if b in idx):
+        src_f = _frame(src_left, rest[idx[body]] - rest[idx["pelvis"]])
+        our_f = _frame(our_left, ours[C.BODY_INDEX[body]] - ours[0])
+        if src_f is not None and our_f is not None:
+            return geo.matrix_to_quat(src_f @ our_f.T)
+    return geo.quat_identity()
 
 
 def _alignments(src: SourceMotion, mapping: dict[str, str]) -> np.ndarray:
@@ -116,17 +143,7 @@ def _alignments(src: SourceMotion, mapping: dict[str, str]) -> np.ndarray:
     ours = sk.fk(np.zeros(3), geo.quat_identity(), np.zeros(C.NUM_DOFS))[0]
     idx = {b: src.index(s, "mapping") for b, s in mapping.items()}
     out = geo.quat_identity((C.NUM_BODIES,))
-    # pelvis: left = right thigh -> left thigh, up = pelvis -> torso
-    if {"left_thigh", "right_thigh", "torso"} <= idx.keys():
-        src_f = _frame(
-            np.cross(rest[idx["left_thigh"]] - rest[idx["right_thigh"]], [0, 0, 1.0]),
-            rest[idx["torso"]] - rest[idx["pelvis"]],
-        )
-        our_f = _frame(
-            np.cross(ours[C.BODY_INDEX["left_thigh"]] - ours[C.BODY_INDEX["right_thigh"]], [0, 0, 1.0]),
-            ours[1] - ours[0],
-        )
-        out[0] = geo.matrix_to_quat(src_f @ our_f.T)
+    out[0] = _pelvis_alignment(rest, ours, idx)
     for b in range(1, C.NUM_BODIES):
         name = C.BODY_NAMES[b]
         kids = [k for k in range(C.NUM_BODIES) if C.PARENTS[k] == b and C.BODY_NAMES[k] in idx]
@@ -134,7 +151,7 @@ def _alignments(src: SourceMotion, mapping: dict[str, str]) -> np.ndarray:
             k = kids[0]
             src_dir = rest[idx[C.BODY_NAMES[k]]] - rest[idx[name]]
             our_dir = ours[k] - ours[b]
-            if np.linalg.norm(src_dir) > 1e-6:
+            if np.linalg.norm(src_dir) > MIN_BONE:
                 out[b] = _arc(our_dir, src_dir)
                 continue
         out[b] = out[C.PARENTS[b]]  # leaves (hands, feet, head) and unmapped bodies follow their parent
