@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 import trimesh
 
+from physhsi.scene.meshcheck import Budget
 from physhsi.scene.objects import LIE_CATEGORIES, SIT_CATEGORIES, SceneObject, Targets, _v3
 from physhsi.scene.parts import Part, quat_to_matrix
 from physhsi.scene.targets import compute_targets
@@ -51,11 +52,13 @@ def assemble(
     density: float = 500.0,
     params: Sequence[tuple[str, Any]] = (),
     source: str = "procedural",
+    budget: Budget | None = None,
 ) -> SceneObject:
     """Returns a complete SceneObject: mass/inertia from the parts at `density` kg/m^3, bbox, and targets.
 
     `visual` defaults to the parts' own surface mesh. Sit targets are computed for sit categories and
-    boxes, lie targets for sofas and beds, grasp targets for boxes.
+    boxes, lie targets for sofas and beds, grasp targets for boxes. `budget` (if given) is checked
+    between the mass properties and the target ray casts.
     """
     parts = tuple(parts)
     if not parts:
@@ -65,6 +68,8 @@ def assemble(
     lo = np.minimum(collision.bounds[0], visual.bounds[0])
     hi = np.maximum(collision.bounds[1], visual.bounds[1])
     mass, com, inertia = _mass_properties(parts, density)
+    if budget is not None:
+        budget.check("targets")
     obj = SceneObject(
         category=category,
         name=name,

@@ -4,7 +4,9 @@ Steps: load + validate (`meshcheck`) -> up axis and units (`orient.infer_orienta
 m/cm/mm/inch/arbitrary scored against the category's size priors and mesh evidence; --up / --units
 override) -> centre (footprint centre at the origin, lowest point on the floor) -> collision =
 `convex_parts` (bounded; MuJoCo-rejected hull pieces fall back to boxes) -> facing -> targets by ray casts.
-The whole import runs under a wall-clock budget (`meshcheck.IMPORT_BUDGET_S`).
+The whole import runs under a CPU-time budget (`meshcheck.IMPORT_BUDGET_S`, checked after loading, for
+each candidate up axis, between components, after the collision parts, the facing and the mass
+properties), and each stage's failure line says what to change.
 
 Facing convention: the object frame faces +x, the direction a seated person looks (backrest/headboard at
 -x). `facing` names that direction in the file's frame after the up-axis fix (+x, -x, +y, -y); `auto`
@@ -155,7 +157,8 @@ def import_mesh(
     _check_options(category, units, up, facing)
     budget = Budget(path)
     mesh = load_mesh(path)
-    o = infer_orientation(mesh, category, up, units)
+    budget.check("loading")
+    o = infer_orientation(mesh, category, up, units, budget=budget)
     if report is not None:
         report(f"{path}: {o.why}")
         if o.warning:
@@ -163,7 +166,9 @@ def import_mesh(
     budget.check("orientation")
     placed = orient_mesh(mesh, o)
     parts = checked_parts(convex_parts(placed, pitch, budget=budget), path, pitch)
+    budget.check("collision decomposition")
     pose = _Pose.of(placed, parts)
+    budget.check("facing")
     if facing != "auto":
         yaw = -FACINGS[facing]
     else:
@@ -176,4 +181,4 @@ def import_mesh(
         ("unit_scale", o.scale), ("units", o.unit), ("up", o.up),
     )  # fmt: skip
     obj_name = name or Path(path).stem
-    return assemble(category, obj_name, pose.parts, pose.mesh, density, params, source=str(path))
+    return assemble(category, obj_name, pose.parts, pose.mesh, density, params, str(path), budget)

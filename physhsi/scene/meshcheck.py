@@ -19,7 +19,7 @@ from physhsi.errors import DataError
 MIN_EXTENT = 1e-4  # file units: below this no unit (mm included) makes furniture, and floats lose precision
 MAX_EXTENT = 1e6  # file units: 1 km in mm
 FLAT_RATIO = 1e-3  # thinnest / largest principal extent below which the mesh is a plane
-IMPORT_BUDGET_S = 30.0  # s, wall time allowed for one import
+IMPORT_BUDGET_S = 30.0  # s, CPU time (time.process_time) allowed for one import
 
 
 def read_mesh(path: Path, what: str = "mesh") -> trimesh.Trimesh:
@@ -66,28 +66,46 @@ def validate_mesh(mesh: trimesh.Trimesh, path: str | Path) -> None:
         )
     if float(mesh.area_faces.sum()) <= (extent * 1e-6) ** 2:
         raise DataError(f"{path}: every face has zero area")
-    sv = np.linalg.svd(used - used.mean(axis=0), compute_uv=False)
-    if len(sv) < 3 or sv[2] < FLAT_RATIO * sv[0]:
+    centred = used - used.mean(axis=0)
+    # Singular values from the 3x3 scatter matrix: one pass, whatever the vertex count.
+    sv = np.sqrt(np.maximum(np.linalg.eigvalsh(centred.T @ centred), 0.0))[::-1]
+    if sv[2] < FLAT_RATIO * sv[0]:
         raise DataError(
             f"{path}: mesh is flat ({len(mesh.faces)} faces in one plane); furniture needs 3-D geometry"
         )
 
 
+# What to do when the budget runs out during each stage (`Budget.check`'s default hint).
+STAGE_HINTS = {
+    "loading": "the file is too large to read in time: decimate it (fewer faces) before importing",
+    "orientation": "pass --up and --units to skip the search, or decimate the mesh",
+    "collision decomposition": "try a coarser --pitch or a simpler mesh",
+    "facing": "try a coarser --pitch (fewer collision parts to ray-cast)",
+    "targets": "try a coarser --pitch (fewer collision parts to ray-cast)",
+}
+
+
 class Budget:
-    """A wall-clock deadline for one import; `check` raises DataError naming the file and the stage."""
+    """A CPU-time deadline for one import; `check` raises DataError naming the file and the stage.
+
+    Counts this process's CPU seconds (`time.process_time`, all threads), not wall time, so a machine
+    busy with other work does not fail a cheap import (the wall time then runs longer than `seconds`).
+    """
 
     def __init__(self, path: str | Path, seconds: float = IMPORT_BUDGET_S) -> None:
         self.path = path
         self.seconds = seconds
-        self.start = time.monotonic()
+        self.start = time.process_time()
 
     def left(self) -> float:
-        """Returns the seconds left (negative once past the deadline)."""
-        return self.seconds - (time.monotonic() - self.start)
+        """Returns the CPU seconds left (negative once past the deadline)."""
+        return self.seconds - (time.process_time() - self.start)
 
-    def check(self, stage: str, hint: str = "try a coarser --pitch or a simpler mesh") -> None:
-        """Returns None while time is left; else raises DataError naming the file, the stage and `hint`."""
+    def check(self, stage: str, hint: str | None = None) -> None:
+        """Returns None while time is left; else raises DataError naming the file, the `stage` and `hint`
+        (default: the stage's entry in STAGE_HINTS)."""
         if self.left() < 0:
+            advice = hint or STAGE_HINTS.get(stage, "try a coarser --pitch or a simpler mesh")
             raise DataError(
-                f"{self.path}: import exceeded its {self.seconds:.0f} s budget during {stage}; {hint}"
+                f"{self.path}: import exceeded its {self.seconds:.0f} s CPU budget during {stage}; {advice}"
             )

@@ -15,6 +15,12 @@ is the category's typical height) gets a penalty, a sum of log-ratios and fixed 
   a little so exact ties keep the common conventions.
 
 The score printed is exp(-penalty). `--up` / `--units` restrict the candidates to the one given.
+
+Cost: scoring sees the mesh through a `ScoringView` built in one vectorised pass over the faces: 6000
+area-weighted surface samples, the exact bounding box and area centroid, and the vertices snapped to a
+grid of 1/1000 of the largest extent (what the contact test resolves anyway), randomly sub-sampled to
+at most MAX_VIEW_VERTICES beyond that. So the six candidate axes cost the same for a 400k-face polygon
+soup as for a 10k-face mesh; the import keeps the full mesh for its geometry (collision and visual).
 """
 
 from __future__ import annotations
@@ -26,6 +32,8 @@ import numpy as np
 import trimesh
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
+from physhsi.scene.meshcheck import Budget
+
 UNIT_SCALES = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254}
 UNITS = (*UNIT_SCALES, "arbitrary")
 UP_AXES = ("+z", "+y", "-z", "-y", "+x", "-x")
@@ -35,6 +43,9 @@ UNSTABLE = 1.0  # penalty of a pose that would tip over
 SYMMETRY = 0.4  # penalty weight of the unmatched-sample fraction
 AXIS_PRIOR = {"+z": 0.0, "+y": 0.01, "-z": 0.03, "-y": 0.03, "+x": 0.03, "-x": 0.03}
 IMPLAUSIBLE = 0.3  # best penalty above which the import warns (score < 0.74)
+SAMPLES = 6000  # area-weighted surface samples scored per mesh
+VIEW_GRID = 1e-3  # fraction of the largest extent: vertex snapping grid of the scoring view
+MAX_VIEW_VERTICES = 200_000  # snapped vertices above this are sub-sampled at random
 
 
 @dataclass(frozen=True)
@@ -151,19 +162,49 @@ def _asymmetry(samples: np.ndarray) -> float:
     return best
 
 
-def _evidence(mesh: trimesh.Trimesh, up: str, samples: np.ndarray) -> _AxisEvidence:
-    """Returns the evidence for `up` (the mesh is rotated so `up` becomes +z; nothing is modified)."""
+@dataclass(frozen=True)
+class ScoringView:
+    """What orientation scoring needs of a mesh (file frame and units): `samples` [SAMPLES, 3]
+    area-weighted surface points, `vertices` [<= MAX_VIEW_VERTICES, 3] snapped to the VIEW_GRID grid,
+    the exact bounding box `lo` / `hi` [3] and the area-weighted surface `centroid` [3]."""
+
+    samples: np.ndarray
+    vertices: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    centroid: np.ndarray
+
+    @classmethod
+    def of(cls, mesh: trimesh.Trimesh) -> ScoringView:
+        """Returns the view of `mesh` (one pass over its faces; nothing is modified)."""
+        verts = np.asarray(mesh.vertices, dtype=float)
+        lo, hi = verts.min(axis=0), verts.max(axis=0)
+        step = VIEW_GRID * max(float((hi - lo).max()), 1e-300)
+        cells = np.round((verts - lo) / step).astype(np.int64)
+        key = (cells[:, 0] * (cells[:, 1].max() + 1) + cells[:, 1]) * (cells[:, 2].max() + 1) + cells[:, 2]
+        _, first = np.unique(key, return_index=True)
+        snapped = lo + cells[first] * step
+        if len(snapped) > MAX_VIEW_VERTICES:
+            keep = np.random.default_rng(0).choice(len(snapped), MAX_VIEW_VERTICES, replace=False)
+            snapped = snapped[keep]
+        area = np.asarray(mesh.area_faces)
+        centroid = (mesh.triangles_center * area[:, None]).sum(axis=0) / max(float(area.sum()), 1e-300)
+        samples, _ = trimesh.sample.sample_surface(mesh, SAMPLES, seed=0)
+        return cls(np.asarray(samples, dtype=float), snapped, lo, hi, centroid)
+
+
+def _evidence(view: ScoringView, up: str) -> _AxisEvidence:
+    """Returns the evidence for `up` (the view is rotated so `up` becomes +z; nothing is modified)."""
     rot = up_rotation(up)
-    verts = mesh.vertices @ rot.T
-    lo, hi = verts.min(axis=0), verts.max(axis=0)
+    corners = np.stack([view.lo, view.hi]) @ rot.T  # axis permutation / flips: the bbox stays a bbox
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
     height = float(hi[2] - lo[2])
-    up_samples = samples @ rot.T
-    centroid = (mesh.triangles_center * mesh.area_faces[:, None]).sum(axis=0) / max(mesh.area, 1e-300)
+    up_samples = view.samples @ rot.T
     return _AxisEvidence(
         height=height,
         length=float(max(hi[0] - lo[0], hi[1] - lo[1])),
         surface_frac=_top_surface(up_samples - [0.0, 0.0, lo[2]], height),
-        stable=_stable(verts, centroid @ rot.T, height),
+        stable=_stable(view.vertices @ rot.T, view.centroid @ rot.T, height),
         asymmetry=_asymmetry(up_samples[::4]),
     )
 
@@ -206,17 +247,23 @@ def _candidate(ev: _AxisEvidence, up: str, unit: str, prior: Prior) -> tuple[flo
 
 
 def infer_orientation(
-    mesh: trimesh.Trimesh, category: str, up: str = "auto", units: str = "auto"
+    mesh: trimesh.Trimesh,
+    category: str,
+    up: str = "auto",
+    units: str = "auto",
+    budget: Budget | None = None,
 ) -> Orientation:
     """Returns the most plausible (up, unit) for a `category` mesh in file units; `up` / `units` other
-    than 'auto' restrict the search to that value."""
+    than 'auto' restrict the search to that value; `budget` (if given) is checked before each up axis."""
     prior = PRIORS[category]
     ups = UP_AXES if up == "auto" else (UP_ALIASES.get(up, up),)
     unit_list = UNITS if units == "auto" else (units,)
-    samples, _ = trimesh.sample.sample_surface(mesh, 6000, seed=0)
+    view = ScoringView.of(mesh)
     best: tuple[float, str, str, float, list[str]] | None = None
     for u in ups:
-        ev = _evidence(mesh, u, np.asarray(samples))
+        if budget is not None:
+            budget.check("orientation")
+        ev = _evidence(view, u)
         for unit in unit_list:
             pen, scale, notes = _candidate(ev, u, unit, prior)
             if best is None or pen < best[0] - 1e-9:

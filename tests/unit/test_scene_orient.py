@@ -170,7 +170,7 @@ def test_time_budget_stops_with_a_clear_line(tmp_path: Path, monkeypatch: pytest
     monkeypatch.setattr(mc, "IMPORT_BUDGET_S", 0.0)
     monkeypatch.setattr(mc.Budget.__init__, "__defaults__", (0.0,))
     path = write(chair(), tmp_path / "chair.obj", "+z", 1.0)
-    with pytest.raises(DataError, match=r"chair\.obj: import exceeded its 0 s budget during"):
+    with pytest.raises(DataError, match=r"chair\.obj: import exceeded its 0 s CPU budget during loading; "):
         import_mesh(path, "chair")
 
 
