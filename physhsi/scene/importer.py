@@ -3,7 +3,7 @@
 Steps: load + validate (`meshcheck`) -> up axis and units (`orient.infer_orientation`: +-x/+-y/+-z x
 m/cm/mm/inch/arbitrary scored against the category's size priors and mesh evidence; --up / --units
 override) -> centre (footprint centre at the origin, lowest point on the floor) -> collision =
-`convex_parts` (bounded; MuJoCo-rejected hull pieces fall back to boxes) -> facing -> targets by ray casts.
+`convex_parts` (bounded; MuJoCo-rejected hull pieces become principal-axes plates) -> facing -> targets by ray casts.
 The whole import runs under a CPU-time budget (`meshcheck.IMPORT_BUDGET_S`, checked after loading, for
 each candidate up axis, between components, after the collision parts, the facing and the mass
 properties), and each stage's failure line says what to change.
@@ -24,13 +24,14 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from physhsi import geometry as geo
 from physhsi.errors import DataError
 from physhsi.scene.build import assemble, parts_xml
-from physhsi.scene.decompose import convex_parts
+from physhsi.scene.decompose import MIN_THICKNESS, convex_parts
 from physhsi.scene.meshcheck import Budget, load_mesh
 from physhsi.scene.objects import CATEGORIES, LIE_CATEGORIES, SIT_CATEGORIES, SceneObject
 from physhsi.scene.orient import UNITS, UP_ALIASES, UP_AXES, Orientation, infer_orientation, up_rotation
-from physhsi.scene.parts import Part, box_part, rotate_part_z
+from physhsi.scene.parts import Part, box_part, quat_to_matrix, rotate_part_z
 from physhsi.scene.targets import (
     HeightMap,
     back_direction,
@@ -79,9 +80,19 @@ class _Pose:
 
 
 def _as_box(part: Part) -> Part:
-    """Returns the axis-aligned bounding box of `part` as a box part (for hulls MuJoCo rejects)."""
-    lo, hi = part.mesh().bounds
-    return box_part(tuple((lo + hi) / 2), tuple(np.maximum((hi - lo) / 2, 1e-3)), part.role or "hull")
+    """Returns the principal-axes bounding box of mesh `part` (object frame, m), at least MIN_THICKNESS
+    thick, as a box part: for hulls MuJoCo rejects as too thin, a tilted sliver becomes a tilted plate
+    (not its axis-aligned bounding cube) with a plate's mass."""
+    pts = np.asarray(part.vertices, dtype=float) @ quat_to_matrix(part.quat).T + np.asarray(part.pos)
+    centre = pts.mean(axis=0)
+    axes = np.linalg.svd(pts - centre, full_matrices=False)[2]  # rows: principal directions
+    if np.linalg.det(axes) < 0:
+        axes[2] *= -1.0
+    local = (pts - centre) @ axes.T
+    lo, hi = local.min(axis=0), local.max(axis=0)
+    w, x, y, z = (float(q) for q in geo.matrix_to_quat(axes.T))
+    half = np.maximum((hi - lo) / 2, MIN_THICKNESS / 2)
+    return box_part(tuple(centre + ((lo + hi) / 2) @ axes), tuple(half), part.role or "hull", (w, x, y, z))
 
 
 def checked_parts(parts: Sequence[Part], path: str | Path, pitch: float) -> list[Part]:

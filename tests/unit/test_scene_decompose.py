@@ -1,14 +1,18 @@
-"""Convex decomposition pieces and import helpers (units, centring)."""
+"""Convex decomposition pieces and import helpers (units, centring), repair of open components, and
+flat or sheet-thin parts that MuJoCo would reject."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import mujoco
 import numpy as np
 import pytest
 import trimesh
 
 from physhsi.errors import DataError
-from physhsi.scene.decompose import MAX_COMPONENTS, convex_parts, greedy_boxes
-from physhsi.scene.importer import centre_on_floor, checked_parts
+from physhsi.scene.decompose import MAX_COMPONENTS, MIN_THICKNESS, convex_parts, greedy_boxes, solid_volume
+from physhsi.scene.importer import centre_on_floor, checked_parts, import_mesh
 from physhsi.scene.parts import Part, rotate_part_z
 
 
@@ -74,6 +78,7 @@ def test_many_components_are_voxelized_together_and_mujoco_misfits_become_boxes(
                 np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0], [0.01, 0.01, 1e-12]]), "hull")  # fmt: skip
     fixed = checked_parts([flat], "x.obj", 0.02)
     assert [p.kind for p in fixed] == ["box"]
+    assert min(fixed[0].size) == pytest.approx(MIN_THICKNESS / 2)  # a plate, 5 mm thick
     with pytest.raises(DataError, match=r"x\.obj: no collision geometry"):
         checked_parts([], "x.obj", 0.02)
 
@@ -86,3 +91,64 @@ def test_centre_on_floor_and_quarter_turn_of_parts() -> None:
     part = Part("box", (0.5, 0.1, 0.2), (1.0, 0.0, 0.2))
     turned = rotate_part_z(part, np.pi / 2).mesh()
     np.testing.assert_allclose(turned.bounds, [[-0.1, 0.5, 0.0], [0.1, 1.5, 0.4]], atol=1e-9)
+
+
+def test_open_or_miswound_box_is_repaired_into_one_hull() -> None:
+    cube = trimesh.creation.box(extents=[0.4, 0.3, 0.2])
+    open_cube = trimesh.Trimesh(cube.vertices, cube.faces[2:], process=False)  # one quad hole
+    assert not open_cube.is_watertight
+    assert solid_volume(open_cube) == pytest.approx(0.024, rel=1e-6)
+    flipped = trimesh.Trimesh(cube.vertices, np.vstack([cube.faces[:6], cube.faces[6:, ::-1]]), process=False)
+    assert not flipped.is_winding_consistent
+    assert solid_volume(flipped) == pytest.approx(0.024, rel=1e-6)
+    for mesh in (open_cube, flipped):
+        parts = convex_parts(mesh)
+        assert [p.kind for p in parts] == ["mesh"]
+    sheet = trimesh.Trimesh(cube.vertices, cube.faces[:2], process=False)  # one face: encloses nothing
+    assert solid_volume(sheet) is None
+
+
+def _quad(corners: list[list[float]]) -> trimesh.Trimesh:
+    return trimesh.Trimesh(np.array(corners, dtype=float), [[0, 1, 2], [0, 2, 3]], process=False)
+
+
+def test_zero_thickness_panels_become_5_mm_plates() -> None:
+    parts = convex_parts(sheet_chair(), pitch=0.02)
+    assert [p.kind for p in parts].count("mesh") == 4  # the legs
+    (seat,) = [p.mesh().bounds for p in parts if p.kind == "box" and p.size[2] < MIN_THICKNESS]
+    np.testing.assert_allclose(seat, [[-0.24, -0.23, 0.45 - MIN_THICKNESS], [0.25, 0.23, 0.45]], atol=1e-9)
+    (back,) = [p.mesh().bounds for p in parts if p.kind == "box" and p.size[0] < MIN_THICKNESS]
+    half = MIN_THICKNESS / 2  # a vertical sheet grows about its plane
+    np.testing.assert_allclose(back, [[-0.25 - half, -0.23, 0.45], [-0.25 + half, 0.23, 0.9]], atol=1e-9)
+    rug = _quad([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])  # on the floor: grown upward
+    lo, hi = convex_parts(rug, pitch=0.05)[0].mesh().bounds
+    assert (lo[2], hi[2]) == pytest.approx((0.0, MIN_THICKNESS))
+
+
+def sheet_chair() -> trimesh.Trimesh:
+    """A chair (m, z up) whose seat and backrest are separate zero-thickness quads (1 cm apart, as the
+    panels of a low-poly model), on four box legs."""
+    legs = [trimesh.creation.box(extents=[0.04, 0.04, 0.45]) for _ in range(4)]
+    for leg, (x, y) in zip(legs, [(-0.23, -0.21), (-0.23, 0.21), (0.23, -0.21), (0.23, 0.21)], strict=True):
+        leg.apply_translation([x, y, 0.225])
+    seat = _quad([[-0.24, -0.23, 0.45], [0.25, -0.23, 0.45], [0.25, 0.23, 0.45], [-0.24, 0.23, 0.45]])
+    back = _quad([[-0.25, -0.23, 0.45], [-0.25, 0.23, 0.45], [-0.25, 0.23, 0.9], [-0.25, -0.23, 0.9]])
+    mesh = trimesh.util.concatenate([*legs, seat, back])
+    assert isinstance(mesh, trimesh.Trimesh)
+    return mesh
+
+
+def test_chair_of_zero_thickness_panels_imports_and_compiles(tmp_path: Path) -> None:
+    """MuJoCo rejects the flat seat and back as meshes; they import as 5 mm plates with a plate's mass."""
+    path = tmp_path / "sheet_chair.obj"
+    sheet_chair().export(path)
+    obj = import_mesh(path, "chair", density=300.0)
+    assert obj.targets.seat_height == pytest.approx(0.45, abs=0.01)
+    tops = [p.mesh().bounds[1][2] for p in obj.parts]
+    assert max(tops) == pytest.approx(0.90, abs=0.01)  # the backrest is collision geometry too
+    legs, seat, back = 4 * 0.04 * 0.04 * 0.45, 0.49 * 0.46 * MIN_THICKNESS, 0.46 * 0.45 * MIN_THICKNESS
+    assert obj.mass == pytest.approx(300.0 * (legs + seat + back), rel=0.1)
+    xml = tmp_path / "chair.xml"
+    xml.write_text(obj.standalone_xml("chair", free=True))
+    model = mujoco.MjModel.from_xml_path(str(xml))
+    assert model.body_mass[1] == pytest.approx(obj.mass)
