@@ -113,6 +113,17 @@ def test_arbitrary_units_print_the_scale_and_overrides_win(tmp_path: Path) -> No
     assert "--units" in lines[-1]
 
 
+def test_auto_mode_warns_when_even_the_best_guess_is_implausible(tmp_path: Path) -> None:
+    """A 0.5 m cube called a chair: no unit or axis gives it a seat, so auto mode still warns."""
+    path = write(trimesh.creation.box(extents=[0.5, 0.5, 0.5]), tmp_path / "cube.obj", "+z", 1.0)
+    lines: list[str] = []
+    obj = import_mesh(path, "chair", report=lines.append)
+    assert len(lines) == 2 and lines[0].startswith(f"{path}: up=")
+    assert lines[1].startswith(f"warning: {path}: implausible size or pose for a chair: best guess ")
+    assert "a chair is 0.75-1.10 m tall" in lines[1] and "--units / --up" in lines[1]
+    assert obj.mass > 0  # a warning, not a failure
+
+
 def test_polygon_soup_with_holes_imports_in_seconds(tmp_path: Path) -> None:
     """Unmerged jittered triangles (every one its own component), 3 % of faces missing, random winding."""
     src = chair().subdivide().subdivide().subdivide()
