@@ -65,7 +65,8 @@ class PreviewMeta:
 
 class PreviewStore:
     """The newest `keep` previews, on disk under `root` (None: in memory only, for a service without a
-    run dir). Thread-safe: the eval thread adds while HTTP threads read."""
+    run dir); `root` is created by the first `add`, so a run without previews has no empty folder.
+    Thread-safe: the eval thread adds while HTTP threads read."""
 
     def __init__(self, root: Path | None, keep: int = KEEP, clock: Callable[[], float] = time.time) -> None:
         if keep < 1:
@@ -74,8 +75,7 @@ class PreviewStore:
         self._lock = threading.Lock()
         self._metas: list[PreviewMeta] = []  # oldest first
         self._memory: dict[int, bytes] = {}
-        if root is not None:
-            root.mkdir(parents=True, exist_ok=True)
+        if root is not None and root.is_dir():  # the folder itself is made by the first `add`
             self._metas = self._load()
             self._prune()
 
@@ -115,6 +115,7 @@ class PreviewStore:
                 self._memory[meta.id] = clip.data
             else:
                 path = self._clip_path(meta)
+                path.parent.mkdir(parents=True, exist_ok=True)
                 _write_atomic(path, clip.data)  # the clip first: a listed preview always has its clip
                 _write_atomic(path.with_suffix(".json"), json.dumps(asdict(meta)).encode())
             self._metas.append(meta)
