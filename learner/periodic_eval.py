@@ -1,7 +1,9 @@
 """Periodic evaluation during training: the paper's protocol on a few trials of the newest checkpoint.
 
-Runs in a background thread of the driver, in-process (no Ray), at low cost: `trials` held-out trials every
-`every_s` seconds, reported to the learner's status (dashboard `eval` chart) and the run's metrics.csv.
+Runs in a background thread of the learner's process (`physhsi train`'s driver, or `physhsi learner`), no
+Ray, at low cost: `trials` held-out trials, reported to the learner's status (dashboard `eval` chart) and the
+run's metrics.csv. The first evaluation comes as soon as the first checkpoint exists; after that one starts
+`every_s` seconds after the previous one started, once a newer checkpoint exists (polled every `poll_s`).
 With `preview` set, it then renders a short tiled clip of a few trials (`physhsi.evaluation.preview`) in
 this same thread, so the rollout actors never render, and hands it over in-process (the dashboard's
 "policy preview", stored by `learner.service.previews`).
@@ -11,6 +13,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -25,11 +28,13 @@ log = logging.getLogger(__name__)
 PreviewFn = Callable[["PreviewClip", int, str], object]  # (clip, weight version, checkpoint path)
 PREVIEW_EPISODES = 4  # 2 x 2 tiles
 PREVIEW_SECONDS = 4.0  # of each episode: 40 frames at 10 fps
+POLL_S = 2.0  # how often a due evaluation looks for a new checkpoint
 
 
 class PeriodicEval:
-    """Evaluates the newest checkpoint of `run_dir` every `every_s` seconds; `report(rate, trials)` gets it,
-    then `preview(clip, weight_version, checkpoint)` a clip of the first `PREVIEW_EPISODES` trials."""
+    """Evaluates the newest checkpoint of `run_dir` as soon as there is one, then every `every_s` seconds
+    (start to start, when a newer one exists); `report(rate, trials)` gets each result, then
+    `preview(clip, weight_version, checkpoint)` a clip of the first `PREVIEW_EPISODES` trials."""
 
     def __init__(
         self,
@@ -40,8 +45,10 @@ class PeriodicEval:
         seconds: float = 20.0,
         preview: PreviewFn | None = None,
         preview_seconds: float = PREVIEW_SECONDS,
+        poll_s: float = POLL_S,
     ) -> None:
         self.cfg, self.every_s, self.trials, self.report, self.seconds = cfg, every_s, trials, report, seconds
+        self.poll_s = min(poll_s, every_s)
         self.preview, self.preview_seconds = preview, min(preview_seconds, seconds)
         self.results: list[tuple[str, float]] = []  # (checkpoint, success rate)
         self.previews = 0  # clips handed to `preview`
@@ -108,8 +115,15 @@ class PeriodicEval:
             log.warning("periodic eval: no preview of %s: %s: %s", path.name, type(exc).__name__, exc)
 
     def _run(self) -> None:
-        while not self._stop.wait(self.every_s):
+        due = 0.0  # the first evaluation is due at once: it runs as soon as a checkpoint exists
+        while not self._stop.wait(self.poll_s):
+            if time.monotonic() < due:
+                continue
+            started = time.monotonic()
             try:
-                self.evaluate_once()
+                if self.evaluate_once() is None:  # no new checkpoint yet: look again in poll_s
+                    continue
             except Exception as exc:  # a bad checkpoint or an eval bug must not stop training
                 log.warning("periodic eval failed: %s", exc)
+            due = started + self.every_s  # start to start: the eval's own time counts
+
