@@ -14,6 +14,7 @@ import logging
 import math
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -21,13 +22,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from learner.periodic_eval import PeriodicEval
+from learner.periodic_eval import PeriodicEval, service_eval
 from physhsi.config import Config, load_config, save_config
 from physhsi.errors import ConfigError
 from physhsi.run.metrics_log import PPO_COLUMNS, MetricsLog
 
 log = logging.getLogger(__name__)
 CONFIG_FILE = "config.yaml"
+REMOTE_EVAL_WARNING = (
+    "physhsi train: warning: --eval-every is ignored with --learner {learner}: the periodic evaluation and "
+    "its dashboard previews run in the learner's process; start that one with `physhsi learner --eval-every "
+    "10m` (docs/deploy.md)"
+)
 
 
 @dataclass(frozen=True)
@@ -40,7 +46,7 @@ class TrainOptions:
     progress_every_s: float = 5.0
     max_updates: int | None = None  # stop after this many updates (tests, demos)
     learner: str | None = None  # attach to a running learner at HOST:PORT instead of starting one
-    eval_every_s: float | None = None  # evaluate the newest checkpoint this often (paper protocol)
+    eval_every_s: float | None = None  # evaluate the newest checkpoint this often (local learner only)
     eval_trials: int = 16
     eval_seconds: float = 20.0  # episode length of a periodic evaluation (the paper's limit)
     eval_preview: bool = True  # render a short clip after each periodic evaluation (dashboard preview)
@@ -284,6 +290,8 @@ def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) 
     from physhsi.run.reaper import stop_reaper
 
     _preflight(cfg, opts)
+    if opts.learner and opts.eval_every_s:
+        print(REMOTE_EVAL_WARNING.format(learner=opts.learner), file=sys.stderr, flush=True)
     stop = stop or threading.Event()
     _install_signals(stop)
     run_dir = Path(cfg.learner.run_dir)
@@ -301,11 +309,14 @@ def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) 
         )
         pool = ActorPool(RolloutActor, (cfg, worker), max_restarts=cfg.actors.max_restarts)
         if opts.eval_every_s and isinstance(learner, LocalLearner):
-            service = learner.service
-            evaluator = PeriodicEval(
-                cfg, opts.eval_every_s, opts.eval_trials, service.tracker.eval_result, opts.eval_seconds,
-                preview=service.previews.add if opts.eval_preview else None,
-            ).start()  # fmt: skip
+            evaluator = service_eval(
+                learner.service,
+                cfg,
+                opts.eval_every_s,
+                opts.eval_trials,
+                opts.eval_seconds,
+                opts.eval_preview,
+            ).start()
         offset = RunOffset.from_row(metrics.last_row()) if opts.resume else RunOffset()
         fresh_s = min(3 * cfg.actors.heartbeat_seconds, cfg.actors.stale_after_seconds)
         _supervise(

@@ -127,3 +127,13 @@ class PeriodicEval:
                 log.warning("periodic eval failed: %s", exc)
             due = started + self.every_s  # start to start: the eval's own time counts
 
+
+def service_eval(
+    service: Any, cfg: Config, every_s: float, trials: int, seconds: float = 20.0, preview: bool = True
+) -> PeriodicEval:
+    """Returns an unstarted PeriodicEval of `service`'s run (a `LearnerService` in this process): results go
+    to its status (`tracker.eval_result`), previews (unless `preview` is False) to its `/previews` store."""
+    return PeriodicEval(
+        cfg, every_s, trials, service.tracker.eval_result, seconds,
+        preview=service.previews.add if preview else None,
+    )  # fmt: skip

@@ -5,24 +5,11 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-import re
 
-from physhsi.cli.common import add_config_arguments, config_from_args
+from physhsi.cli.common import add_config_arguments, add_eval_arguments, config_from_args, parse_duration
 from physhsi.config import Config
-from physhsi.errors import ConfigError
 
 HELP = "train a task: learner service + Ray rollout actors, live progress, checkpoints in a run directory"
-
-
-def parse_duration(text: str) -> float:
-    """Returns seconds for '90', '90s', '30m', '2h' or '1h30m'; ConfigError otherwise."""
-    parts = re.fullmatch(
-        r"\s*(?:(\d+(?:\.\d+)?)h)?\s*(?:(\d+(?:\.\d+)?)m)?\s*(?:(\d+(?:\.\d+)?)s?)?\s*", text
-    )
-    if not text.strip() or parts is None or not any(parts.groups()):
-        raise ConfigError(f"--duration {text!r}: expected e.g. 90s, 30m, 2h or 1h30m")
-    h, m, s = (float(g) if g else 0.0 for g in parts.groups())
-    return h * 3600 + m * 60 + s
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -45,16 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--max-updates", type=int, help="stop after this many learner updates")
     parser.add_argument("--progress-every", type=float, default=5.0, help="seconds between progress lines")
-    parser.add_argument(
-        "--eval-every",
-        type=parse_duration,
-        help="evaluate the newest checkpoint this often, e.g. 10m (dashboard)",
-    )
-    parser.add_argument("--eval-trials", type=int, default=16, help="trials per periodic evaluation")
-    parser.add_argument(
-        "--no-preview",
-        action="store_true",
-        help="no policy preview clip after each periodic evaluation (dashboard 'policy preview')",
+    add_eval_arguments(
+        parser, "in this process (with --learner: on the learner, `physhsi learner --eval-every`)"
     )
 
 
