@@ -1,15 +1,19 @@
 """`physhsi view`: the session logic headless (keys, episodes, objects), the no-display refusal, and the
-real MuJoCo viewer window under Xvfb with the shipped sit policy, checked by a screenshot of the display."""
+real MuJoCo viewer window under Xvfb with the shipped sit policy for 3 s of simulation, checked by a
+screenshot of the display."""
 
 from __future__ import annotations
 
 import os
+import queue
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import IO
 
 import numpy as np
 import pytest
@@ -114,30 +118,104 @@ def xvfb(tmp_path: Path) -> Iterator[str]:
         proc.wait(timeout=10)
 
 
-@pytest.mark.slow
-def test_viewer_opens_steps_and_shows_the_scene_under_xvfb(xvfb: str, tmp_path: Path) -> None:
+VIEW_STEPS = 90  # 3 s of simulation at 30 Hz
+DEADLINE_S = 780.0  # the whole viewer run; below the test's own 900 s timeout, so this one fails first
+STEPS_S = 60.0  # of it kept for the steps and the close: on a loaded host building the scenes of all test
+# objects before the window opens took over 300 s
+
+
+def _line_queue(stream: IO[str]) -> queue.Queue[str]:
+    """Returns a queue a daemon thread fills with the lines of `stream`; '' marks its end."""
+    lines: queue.Queue[str] = queue.Queue()
+
+    def pump() -> None:
+        for line in stream:
+            lines.put(line)
+        lines.put("")
+
+    threading.Thread(target=pump, daemon=True).start()
+    return lines
+
+
+def _until_open(lines: queue.Queue[str], timeout: float) -> list[str]:
+    """Returns the lines read up to and including "viewer open ...", or all of them when the output ends
+    or `timeout` s pass without it (a viewer that hangs before its window shows)."""
+    seen: list[str] = []
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        try:
+            line = lines.get(timeout=min(1.0, max(end - time.monotonic(), 0.01)))
+        except queue.Empty:
+            continue
+        if not line:
+            break
+        seen.append(line)
+        if line.startswith("viewer open"):
+            break
+    return seen
+
+
+def test_waiting_for_the_window_gives_up_on_a_viewer_that_never_opens() -> None:
+    code = "print('physhsi view: keys', flush=True); import time; time.sleep(60)"
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    try:
+        t0 = time.monotonic()
+        seen = _until_open(_line_queue(proc.stdout), timeout=2.0)
+        assert seen == ["physhsi view: keys\n"] and time.monotonic() - t0 < 10.0
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def _screenshots(proc: subprocess.Popen[str], display: str, shot: Path, deadline: float) -> None:
+    """Saves the display to `shot` every 0.5 s while the viewer runs (the last picture with the window up)."""
     from PIL import ImageGrab
 
-    env = {**os.environ, "DISPLAY": xvfb, "PYTHONPATH": str(REPO)}
-    # a step budget, not a wall-clock one: on a loaded machine the window still gets its 1 s of simulation
-    cmd = [sys.executable, "-m", "physhsi.cli.main", "view", "--checkpoint", str(SIT), "--max-steps", "30"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    assert proc.stdout is not None
-    lines = [proc.stdout.readline() for _ in range(2)]  # the keys line, then "viewer open" once it shows
-    assert lines[1].startswith("viewer open"), (lines, proc.stderr.read() if proc.poll() is not None else "")
-    shot = tmp_path / "viewer.png"
-    deadline = time.monotonic() + 300
-    while proc.poll() is None and time.monotonic() < deadline:  # the last picture with the window up
-        grab = ImageGrab.grab(xdisplay=xvfb)
+    while proc.poll() is None and time.monotonic() < deadline:
+        grab = ImageGrab.grab(xdisplay=display)
         if np.asarray(grab).any():  # all black: the window has closed (or is not mapped yet)
             grab.save(shot)
         time.sleep(0.5)
-    out, err = proc.communicate(timeout=60)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_viewer_opens_steps_and_shows_the_scene_under_xvfb(xvfb: str, tmp_path: Path) -> None:
+    from PIL import Image
+
+    env = {**os.environ, "DISPLAY": xvfb, "PYTHONPATH": str(REPO)}
+    # a step budget, not a wall-clock one: on a loaded machine the window still gets its 3 s of simulation
+    cmd = [sys.executable, "-m", "physhsi.cli.main", "view", "--checkpoint", str(SIT)]
+    cmd += ["--max-steps", str(VIEW_STEPS)]
+    deadline = time.monotonic() + DEADLINE_S
+    errors, shot = tmp_path / "viewer.err", tmp_path / "viewer.png"  # stderr to a file: a full pipe blocks
+    with errors.open("w") as err_file:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err_file, text=True, env=env)
+    assert proc.stdout is not None
+    try:
+        lines = _line_queue(proc.stdout)
+        seen = _until_open(
+            lines, DEADLINE_S - STEPS_S
+        )  # the keys line, then "viewer open" once the window shows
+        assert seen and seen[-1].startswith("viewer open"), (seen, proc.poll(), errors.read_text()[-2000:])
+        _screenshots(proc, xvfb, shot, deadline)
+        assert proc.poll() is not None, (
+            f"the viewer did not close after {VIEW_STEPS} steps in {DEADLINE_S:.0f} s"
+        )
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait(timeout=60)
+    err = errors.read_text()
     assert proc.returncode == 0, err
-    summary = out.strip().splitlines()[-1]
-    assert summary.startswith("viewed 30 control steps (1.0 s)"), summary  # it ran the policy for 1 s
+    rest: list[str] = []
+    while (line := lines.get(timeout=30)) != "":
+        rest.append(line)
+    summary = rest[-1].strip() if rest else ""
+    assert summary.startswith(f"viewed {VIEW_STEPS} control steps (3.0 s)"), summary  # the policy ran 3 s
     assert shot.is_file(), "no viewer window was ever on the display"
-    pixels = np.asarray(ImageGrab.Image.open(shot).convert("RGB")).astype(float)
+    pixels = np.asarray(Image.open(shot).convert("RGB")).astype(float)
     lit = pixels.sum(axis=2) > 0
     window = pixels[lit.any(axis=1)][:, lit.any(axis=0)]
     assert window.shape[0] > 200 and window.shape[1] > 200, "no viewer window on the display"
