@@ -282,6 +282,18 @@ def _preflight(cfg: Config, opts: TrainOptions) -> None:
             redis_client(cfg.service.redis_url)  # refuses a saved (password-redacted) URL; connects lazily
 
 
+def _start_eval(
+    cfg: Config, opts: TrainOptions, learner: LocalLearner | RemoteLearner
+) -> PeriodicEval | None:
+    """Starts the periodic evaluation (`opts.eval_every_s`) of an in-process learner; a remote one runs
+    its own (`physhsi learner --eval-every`), so None there, as without `eval_every_s`."""
+    if not opts.eval_every_s or not isinstance(learner, LocalLearner):
+        return None
+    return service_eval(
+        learner.service, cfg, opts.eval_every_s, opts.eval_trials, opts.eval_seconds, opts.eval_preview
+    ).start()
+
+
 def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) -> TrainResult:
     """Runs training until `stop`, the duration or `max_updates`; returns the run's result."""
     from actors.pool import ActorPool
@@ -290,7 +302,7 @@ def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) 
     from physhsi.run.reaper import stop_reaper
 
     _preflight(cfg, opts)
-    if opts.learner and opts.eval_every_s:
+    if opts.learner and opts.eval_every_s:  # said once, up front
         print(REMOTE_EVAL_WARNING.format(learner=opts.learner), file=sys.stderr, flush=True)
     stop = stop or threading.Event()
     _install_signals(stop)
@@ -308,15 +320,7 @@ def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) 
             learner=learner.grpc_address, token=cfg.service.token, redis_url=cfg.service.redis_url
         )
         pool = ActorPool(RolloutActor, (cfg, worker), max_restarts=cfg.actors.max_restarts)
-        if opts.eval_every_s and isinstance(learner, LocalLearner):
-            evaluator = service_eval(
-                learner.service,
-                cfg,
-                opts.eval_every_s,
-                opts.eval_trials,
-                opts.eval_seconds,
-                opts.eval_preview,
-            ).start()
+        evaluator = _start_eval(cfg, opts, learner)
         offset = RunOffset.from_row(metrics.last_row()) if opts.resume else RunOffset()
         fresh_s = min(3 * cfg.actors.heartbeat_seconds, cfg.actors.stale_after_seconds)
         _supervise(
