@@ -1,6 +1,8 @@
 """The dashboard's policy preview, end to end: `physhsi train --eval-every` on the smoke config (real Ray
 actors, real learner), the periodic evaluation renders previews in the driver, and headless Chromium
-shows one on the page: the screenshot's preview area holds a rendered scene, not a blank or broken image.
+shows one on the page: the screenshot's preview area holds a rendered scene, not a blank or broken image,
+and the caption gives that preview's weight version and success / fall count. The screenshot is kept as
+artifacts/dashboard_preview.png.
 """
 
 from __future__ import annotations
@@ -27,12 +29,14 @@ WINDOW = "--window-size=1280,1000"
 
 
 class _Preview(HTMLParser):
-    """Collects the attributes of <body> and the preview <img> from a dumped DOM."""
+    """Collects the attributes of <body> and the preview <img>, and the caption's text, from a dumped DOM."""
 
     def __init__(self) -> None:
         super().__init__()
         self.body: dict[str, str] = {}
         self.img: dict[str, str] = {}
+        self.caption = ""
+        self._in_caption = False
 
     def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
         a = {k: v or "" for k, v in attrs}
@@ -40,6 +44,14 @@ class _Preview(HTMLParser):
             self.body = a
         elif tag == "img" and a.get("id") == "preview-img":
             self.img = a
+        self._in_caption = tag == "div" and a.get("id") == "preview-caption"
+
+    def handle_endtag(self, tag: str) -> None:
+        self._in_caption = False
+
+    def handle_data(self, data: str) -> None:
+        if self._in_caption:
+            self.caption += data
 
 
 @pytest.fixture
@@ -58,7 +70,16 @@ def _dom(url: str, profile: Path) -> _Preview:
     return dom
 
 
-def test_dashboard_shows_the_live_policy_preview(tmp_path: Path, ray_tmp: Path) -> None:
+def _check_caption(dom: _Preview, base: str) -> None:
+    """The caption names the shown preview's weight version and its success / fall count (from /previews)."""
+    listed = json.loads(_get(f"{base}/previews", TOKEN)[2])["previews"]
+    shown = next(p for p in listed if p["id"] == int(dom.img["data-preview-id"]))
+    assert f"weight version {shown['weight_version']} " in dom.caption, dom.caption
+    score = f"{shown['successes']}/{shown['episodes']} succeeded, {shown['falls']} fell"
+    assert score in dom.caption, (dom.caption, shown)
+
+
+def test_dashboard_shows_the_live_policy_preview(repo_root: Path, tmp_path: Path, ray_tmp: Path) -> None:
     if shutil.which("chromium") is None:
         pytest.skip("chromium is not installed (bash deploy/install-system-deps.sh)")
     run_dir = tmp_path / "run"
@@ -76,9 +97,13 @@ def test_dashboard_shows_the_live_policy_preview(tmp_path: Path, ray_tmp: Path) 
         assert dom.img["data-loaded"] == "320x240"  # the browser decoded the 2 x 2 tiles of 160 x 120
         newest = int(dom.img["data-preview-id"])
         assert newest >= listed[0]["id"]
+        _check_caption(dom, base)
         older = _dom(f"{base}/?token={TOKEN}&preview=1", tmp_path / "p2")  # one step back
         assert int(older.img["data-preview-id"]) < newest and older.img["data-loaded"] == "320x240"
-        shot = tmp_path / "dashboard_preview.png"
+        _check_caption(older, base)
+        (repo_root / "artifacts").mkdir(exist_ok=True)
+        shot = repo_root / "artifacts" / "dashboard_preview.png"
+        shot.unlink(missing_ok=True)
         _browse(f"{base}/?token={TOKEN}", tmp_path / "p3", f"--screenshot={shot}", WINDOW)
     finally:
         train.stop()
