@@ -110,13 +110,15 @@ def _heartbeat_loop(
     paused: threading.Event,
     stop: threading.Event,
     period: float,
+    next_seq: Callable[[], int],
 ) -> None:
+    """Heartbeats every `period` s; registers again (at `next_seq()`) when the learner lost the actor."""
     host = socket.gethostname()
     while not stop.wait(period):
         try:
             reply = client.heartbeat(actor_id, incarnation, holder.policy.version)
-            if not reply.known:
-                client.register(actor_id, host, num_envs, incarnation)
+            if not reply.known:  # seqs keep counting: tell the learner where this incarnation stands
+                client.register(actor_id, host, num_envs, incarnation, next_seq=next_seq())
             if reply.paused:
                 paused.set()
             else:
@@ -198,6 +200,7 @@ def run_worker(
         paused,
         stop,
         cfg.actors.heartbeat_seconds,
+        stream.resume_seq,
     )
     threading.Thread(target=_heartbeat_loop, args=beat_args, daemon=True).start()
     meta = FragmentMeta(actor_id=actor_id, incarnation=incarnation, task=cfg.task.name)

@@ -4,6 +4,11 @@
 instead, which is how learner backpressure reaches the rollout loop. Unacknowledged fragments are resent
 after a reconnect (the learner ignores the duplicates), so a dropped connection or a learner restart loses
 nothing that the learner had not already accepted.
+
+Seqs keep counting across reconnects, learner restarts and expired registrations; every (re)connect first
+registers again with `next_seq` = the oldest unacknowledged seq (else the next new one), which is where the
+learner anchors the seq window of an incarnation it has not seen yet. A failed Register opens no stream
+(the connect is retried), so no fragment reaches a learner that does not know where the actor stands.
 """
 
 from __future__ import annotations
@@ -79,7 +84,7 @@ class FragmentStream:
         stub: learner_pb2_grpc.LearnerStub,
         metadata: tuple[tuple[str, str], ...],
         max_unacked: int,
-        on_connect: Callable[[], None] | None = None,
+        on_connect: Callable[[int], None] | None = None,
         max_message_bytes: int = 16 * 1024 * 1024,
     ) -> None:
         self._stub, self._metadata = stub, metadata
@@ -90,6 +95,7 @@ class FragmentStream:
         self._pending: OrderedDict[tuple[str, int], fragment_pb2.TrajectoryFragment] = OrderedDict()
         self._outbox: queue.Queue[fragment_pb2.TrajectoryFragment | None] = queue.Queue()
         self._credit = self.max_unacked
+        self._next_seq = 0  # one past the highest seq sent
         self._closing = False
         self._call: Any = None
         self.error: LearnerRejected | None = None
@@ -105,6 +111,11 @@ class FragmentStream:
         """Returns the number of sent, not yet acknowledged fragments."""
         with self._cond:
             return len(self._pending)
+
+    def resume_seq(self) -> int:
+        """Returns the lowest seq this stream may still send: its oldest unacknowledged one, else the next new one."""
+        with self._cond:
+            return min((seq for _, seq in self._pending), default=self._next_seq)
 
     def send(
         self, fragment: Fragment | fragment_pb2.TrajectoryFragment, timeout: float | None = None
@@ -133,6 +144,7 @@ class FragmentStream:
             if self.error is not None:
                 raise self.error
             self._pending[(msg.incarnation, msg.seq)] = msg
+            self._next_seq = max(self._next_seq, msg.seq + 1)
             self.max_in_flight = max(self.max_in_flight, len(self._pending))
             self._outbox.put(msg)
 
@@ -157,8 +169,8 @@ class FragmentStream:
             yield msg
 
     def _connect(self) -> Any:
-        if self._on_connect is not None:
-            self._on_connect()
+        if self._on_connect is not None:  # a failed Register raises: no stream without a registration
+            self._on_connect(self.resume_seq())
         with self._cond:
             self._outbox.put(None)  # ends the previous call's request iterator
             self._outbox = queue.Queue()
@@ -229,11 +241,14 @@ class LearnerClient:
         self._health = health_pb2_grpc.HealthStub(self.channel)
 
     def register(
-        self, actor_id: str, host: str, num_envs: int, incarnation: str
+        self, actor_id: str, host: str, num_envs: int, incarnation: str, next_seq: int = 0
     ) -> learner_pb2.RegisterReply:
-        """Returns the learner's RegisterReply (schema version, dims, credit K, control flags)."""
+        """Returns the learner's RegisterReply (schema version, dims, credit K, control flags).
+
+        `next_seq` is the lowest fragment seq the actor sends from now on (0 for a fresh incarnation).
+        """
         req = learner_pb2.RegisterRequest(
-            actor_id=actor_id, host=host, num_envs=num_envs, incarnation=incarnation
+            actor_id=actor_id, host=host, num_envs=num_envs, incarnation=incarnation, next_seq=next_seq
         )
         return self.stub.Register(req, metadata=self.metadata, timeout=10.0)
 
@@ -273,15 +288,19 @@ class LearnerClient:
         self, max_unacked: int, register: tuple[str, str, int, str] | None = None
     ) -> FragmentStream:
         """Returns a FragmentStream; with `register` = (actor_id, host, envs, incarnation) it re-registers on
-        every (re)connect, so a restarted learner learns about the actor before its fragments arrive."""
-        hook = (lambda: self._register_quietly(register)) if register is not None else None
+        every (re)connect, with the stream's `resume_seq()` as next_seq, so a restarted learner learns about
+        the actor (and where its seqs stand) before its fragments arrive."""
+        hook = None
+        if register is not None:
+            hook = lambda next_seq: self._reregister(register, next_seq)  # noqa: E731
         return FragmentStream(self.stub, self.metadata, max_unacked, hook, self.max_message_bytes)
 
-    def _register_quietly(self, info: tuple[str, str, int, str]) -> None:
+    def _reregister(self, info: tuple[str, str, int, str], next_seq: int) -> None:
         try:
-            self.register(*info)
-        except grpc.RpcError as exc:  # the stream itself will report (and retry) connection failures
+            self.register(*info, next_seq=next_seq)
+        except grpc.RpcError as exc:  # re-raised: the stream retries the connect (or gives up if fatal)
             log.debug("re-register failed: %s", exc)
+            raise
 
     def close(self) -> None:
         """Closes the channel."""

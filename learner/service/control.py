@@ -26,7 +26,11 @@ REDIS_ERRORS = (redis.ConnectionError, redis.TimeoutError)
 
 @dataclass(frozen=True)
 class ActorRecord:
-    """One registered actor. Times are Unix seconds; `restarts` counts new incarnations of the same id."""
+    """One registered actor. Times are Unix seconds; `restarts` counts new incarnations of the same id.
+
+    `next_seq` is the fragment seq the actor said (at its latest Register) it sends from: the anchor of the
+    seq window of an incarnation whose first fragment the learner has not seen yet (`ingest.SeqWindow`).
+    """
 
     actor_id: str
     host: str
@@ -36,6 +40,7 @@ class ActorRecord:
     last_seen: float
     restarts: int = 0
     policy_version: int = -1
+    next_seq: int = 0
 
 
 class TooManyActors(PhyshsiError):
@@ -122,7 +127,9 @@ class ControlState:
             self.paused = control.get("paused", "0") == "1"
         self._actors = actors
 
-    def register(self, actor_id: str, host: str, num_envs: int, incarnation: str) -> ActorRecord:
+    def register(
+        self, actor_id: str, host: str, num_envs: int, incarnation: str, next_seq: int = 0
+    ) -> ActorRecord:
         """Returns the new record of `actor_id`; a changed incarnation counts one restart.
 
         Raises TooManyActors when `actor_id` is new and `max_registered` ids are registered already.
@@ -136,7 +143,9 @@ class ControlState:
                     f"service.max_registered_actors={self.max_registered}"
                 )
             restarts = 0 if old is None else old.restarts + int(old.incarnation != incarnation)
-            rec = ActorRecord(actor_id, host, int(num_envs), incarnation, now, now, restarts)
+            rec = ActorRecord(
+                actor_id, host, int(num_envs), incarnation, now, now, restarts, next_seq=int(next_seq)
+            )
             self._actors[actor_id] = rec
         self._write(lambda m: m.write_actor(rec))
         return rec

@@ -18,7 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from learner.service.codec import decode_fragment
-from learner.service.control import ControlState
+from learner.service.control import ActorRecord, ControlState
 from learner.service.ids import check_id
 from learner.service.stats import StatusTracker
 from physhsi.errors import DataError
@@ -73,29 +73,42 @@ class TokenBucket:
 class SeqWindow:
     """The seqs seen for one (actor, incarnation), bounded to the newest `window`.
 
-    A seq may lead the newest one seen by at most `window`: one far-future seq (2^64-1) would otherwise
+    A seq may lead the newest one seen by at most `window`, and the first one must be below
+    `first + window`, where `first` is the seq the actor registered with (`RegisterRequest.next_seq`, 0 for
+    a fresh incarnation): one far-future seq (2^64-1, or 2^53-1 as the very first fragment) would otherwise
     turn every later fragment of the incarnation into a "too old" duplicate.
     """
 
-    def __init__(self, window: int = SEEN_WINDOW) -> None:
+    def __init__(self, window: int = SEEN_WINDOW, first: int = 0) -> None:
         self.window = max(1, int(window))
+        self.first = max(0, int(first))
         self.seen: set[int] = set()
         self.order: deque[int] = deque()
-        self.max_seq = -1
+        self.max_seq = self.first - 1  # as if the seq before the expected first one had been seen
+
+    def _check_lead(self, seq: int) -> None:
+        """Raises DataError naming 'seq' when `seq` exceeds MAX_SEQ or leads the window too far."""
+        if seq > MAX_SEQ:
+            raise DataError(f"fragment field 'seq': {seq} exceeds the largest accepted seq {MAX_SEQ}")
+        if seq <= self.max_seq + self.window:
+            return
+        if self.max_seq < self.first:  # nothing at or past the registered start yet
+            raise DataError(
+                f"fragment field 'seq': the first seq {seq} of this incarnation is not below "
+                f"{self.first} (the registered next_seq) + service.seq_window={self.window}"
+            )
+        raise DataError(
+            f"fragment field 'seq': {seq} leads the newest seq {self.max_seq} of this incarnation by more "
+            f"than service.seq_window={self.window}"
+        )
 
     def reserve(self, seq: int) -> bool:
         """Returns False if `seq` was seen (or is too old to tell); else records it and returns True.
 
-        Raises DataError naming 'seq' when it exceeds MAX_SEQ or leads the newest seen seq by more than
-        `window` (nothing is recorded then).
+        Raises DataError naming 'seq' when it exceeds MAX_SEQ, leads the newest seen seq by more than
+        `window`, or is a first seq at or past `first + window` (nothing is recorded then).
         """
-        if seq > MAX_SEQ:
-            raise DataError(f"fragment field 'seq': {seq} exceeds the largest accepted seq {MAX_SEQ}")
-        if self.max_seq >= 0 and seq > self.max_seq + self.window:
-            raise DataError(
-                f"fragment field 'seq': {seq} leads the newest seq {self.max_seq} of this incarnation by more "
-                f"than service.seq_window={self.window}"
-            )
+        self._check_lead(seq)
         if seq in self.seen or seq <= self.max_seq - self.window:
             return False
         self.seen.add(seq)
@@ -139,8 +152,8 @@ class IngestPipeline:
             bucket = self._buckets.setdefault(actor_id, TokenBucket(rate, max(2.0, rate)))
             return bucket.take()
 
-    def _registered_actor(self, msg: fragment_pb2.TrajectoryFragment) -> str:
-        """Returns the actor id of `msg` when it is a valid id registered with this incarnation.
+    def _registered_actor(self, msg: fragment_pb2.TrajectoryFragment) -> ActorRecord:
+        """Returns the registration of `msg`'s actor when it is a valid id registered with this incarnation.
 
         Raises DataError naming 'actor_id' / 'incarnation'; an invalid or unregistered id is counted in
         the service totals only, so rejected input creates no per-id state.
@@ -162,7 +175,7 @@ class IngestPipeline:
             )
             self.tracker.dropped(msg.actor_id, "rejected", str(error))
             raise error
-        return msg.actor_id
+        return rec
 
     def _decode(self, msg: fragment_pb2.TrajectoryFragment) -> Fragment:
         lim = self.limits
@@ -173,14 +186,20 @@ class IngestPipeline:
             )
         return decode_fragment(msg, lim.obs_dim, lim.amp_dim, lim.action_dim, lim.bounds)
 
-    def _reserve(self, frag: Fragment) -> bool:
-        """Returns True when `frag.seq` is new for its incarnation; raises DataError outside the window."""
+    def _reserve(self, frag: Fragment, first: int) -> bool:
+        """Returns True when `frag.seq` is new for its incarnation; raises DataError outside the window.
+
+        `first` (the registered next_seq) anchors the window of an incarnation not seen before.
+        """
         key = (frag.actor_id, frag.incarnation)
         with self._lock:
             window = self._seen.get(key)
-            if window is None:
-                window = self._seen[key] = SeqWindow(self.limits.seq_window)
-            return window.reserve(frag.seq)
+            if window is not None:
+                return window.reserve(frag.seq)
+            window = SeqWindow(self.limits.seq_window, first)
+            fresh = window.reserve(frag.seq)  # a refused first seq leaves no window behind
+            self._seen[key] = window
+            return fresh
 
     def submit(self, msg: fragment_pb2.TrajectoryFragment, still_active: Callable[[], bool]) -> int | None:
         """Returns the AckResult for `msg`, or None if the caller went away while the queue was full.
@@ -188,13 +207,14 @@ class IngestPipeline:
         Raises RateLimited, or DataError naming the bad field (the fragment is then counted as rejected).
         """
         self.tracker.received()
-        actor = self._registered_actor(msg)
+        rec = self._registered_actor(msg)
+        actor = rec.actor_id
         if not self._rate_ok(actor):
             self.tracker.dropped(actor, "rate_limited")
             raise RateLimited(f"actor {actor!r} exceeds {self.limits.fragments_per_second} fragments/s")
         try:
             frag = self._decode(msg)
-            fresh = self._reserve(frag)
+            fresh = self._reserve(frag, rec.next_seq)
         except DataError as exc:
             self.tracker.dropped(actor, "rejected", str(exc))
             raise

@@ -18,7 +18,7 @@ import grpc
 from learner.service.codec import FRAGMENT_SCHEMA_VERSION
 from learner.service.control import ControlState, TooManyActors
 from learner.service.ids import check_id
-from learner.service.ingest import IngestPipeline, NotRegistered, RateLimited
+from learner.service.ingest import MAX_SEQ, IngestPipeline, NotRegistered, RateLimited
 from learner.service.limits import StreamBudget
 from learner.service.weights import WeightHub
 from physhsi.errors import ConfigError, DataError
@@ -113,13 +113,18 @@ class LearnerServicer(learner_pb2_grpc.LearnerServicer):
     ) -> learner_pb2.RegisterReply:
         """Registers (or re-registers) an actor and returns the learner's contract values.
 
-        Aborts INVALID_ARGUMENT naming the field when an id breaks the rules of `learner.service.ids`.
+        Aborts INVALID_ARGUMENT naming the field when an id breaks the rules of `learner.service.ids` or
+        `next_seq` (where the incarnation's seq window starts, see `ingest.SeqWindow`) exceeds MAX_SEQ.
         """
         try:
             check_id("field 'actor_id'", request.actor_id)
             check_id("field 'incarnation'", request.incarnation)
             check_id("field 'host'", request.host, allow_empty=True)
-            rec = self.control.register(request.actor_id, request.host, request.num_envs, request.incarnation)
+            if request.next_seq > MAX_SEQ:
+                raise DataError(f"field 'next_seq': {request.next_seq} exceeds the largest seq {MAX_SEQ}")
+            rec = self.control.register(
+                request.actor_id, request.host, request.num_envs, request.incarnation, request.next_seq
+            )
         except DataError as exc:
             context.abort(grpc.StatusCode.INVALID_ARGUMENT, str(exc))
         except TooManyActors as exc:

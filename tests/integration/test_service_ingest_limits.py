@@ -8,10 +8,12 @@ the learner's counters and queue as they were.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
+from dataclasses import replace
 
 import grpc
 import numpy as np
 import pytest
+from train_support import wait_for
 
 from learner.service.client import LearnerClient
 from learner.service.codec import encode_fragment, encode_tensor
@@ -190,3 +192,71 @@ def test_every_learner_rpc_gets_the_tolerant_deserializer() -> None:
     assert {m.name: m.input_type.full_name for m in methods} == {
         name: spec[1].DESCRIPTOR.full_name for name, spec in _METHODS.items()
     }
+
+
+def test_a_far_first_seq_is_rejected_and_the_incarnation_still_counts_from_zero(
+    served: tuple[LearnerService, SinkCore, LearnerClient],
+) -> None:
+    service, core, client = served
+    for first in (2**53 - 1, 4096):  # a fresh incarnation registers next_seq=0: its first seq is < 4096
+        far = _msg(0)
+        far.seq = first
+        acks, err = _send(client, far)
+        assert not acks and err is not None and err.code() == grpc.StatusCode.INVALID_ARGUMENT
+        assert "'seq'" in (err.details() or "") and "seq_window=4096" in err.details()
+    assert service.pipeline.state_sizes()["seq_windows"] == 0  # a refused first seq leaves no window
+    acks, err = _send(client, _msg(0), _msg(1))  # before the fix: "duplicates" of 2^53-1
+    assert err is None and [a.result for a in acks] == [learner_pb2.ACK_RESULT_ACCEPTED] * 2
+    status = service.status()
+    assert status["fragments"]["rejected"] == 2 and status["fragments"]["duplicates"] == 0
+    wait_for(lambda: len(core.fragments) == 2, 10, "the training loop to take both fragments")
+    assert [f.seq for f in core.fragments] == [0, 1]
+
+
+def test_register_next_seq_anchors_the_first_seq(
+    served: tuple[LearnerService, SinkCore, LearnerClient],
+) -> None:
+    service, core, client = served
+    client.register("a0", "h", M, "i1", next_seq=50_000)  # an actor that kept counting
+    old = _msg(0)
+    old.incarnation, old.seq = "i1", 50_000 + 4096
+    err = _send(client, old)[1]
+    assert err is not None and "50000 (the registered next_seq)" in (err.details() or "")
+    msgs = [_msg(s) for s in (50_001, 50_000)]
+    for msg in msgs:
+        msg.incarnation = "i1"
+    acks, err = _send(client, *msgs)
+    assert err is None and [a.result for a in acks] == [learner_pb2.ACK_RESULT_ACCEPTED] * 2
+    wait_for(lambda: len(core.fragments) == 2, 10, "the training loop to take both fragments")
+    assert [f.seq for f in core.fragments] == [50_001, 50_000]
+    assert service.status()["fragments"]["rejected"] == 1
+    with pytest.raises(grpc.RpcError) as info:
+        client.register("a0", "h", M, "i2", next_seq=2**53)
+    assert info.value.code() == grpc.StatusCode.INVALID_ARGUMENT and "'next_seq'" in info.value.details()
+
+
+def test_an_actor_past_the_window_survives_a_learner_restart() -> None:
+    """The real FragmentStream keeps counting across a restart and re-registers with where it stands, so
+    its first fragment to the new learner (seq 12, window 4) is accepted, not refused as far ahead."""
+    opts = ServiceOptions(obs_dim=OBS, amp_dim=AMP, status_port=-1, fragments_per_second=0.0, seq_window=4)
+    core = SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=100)
+    service = LearnerService(core, opts).start()
+    client = LearnerClient(service.grpc_address)
+    stream = client.fragment_stream(2, register=("a0", "h", M, "i0"))
+    try:
+        for seq in range(12):
+            stream.send(_msg(seq), timeout=10.0)
+        assert stream.flush(timeout=10.0) and stream.results["ACK_RESULT_ACCEPTED"] == 12
+        service.stop()
+        core = SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=100)
+        service = LearnerService(core, replace(opts, grpc_port=service.grpc_port)).start()
+        stream.send(_msg(12), timeout=10.0)
+        stream.send(_msg(13), timeout=10.0)
+        assert stream.flush(timeout=30.0), "the fragments never reached the restarted learner"
+        assert stream.error is None and stream.results["ACK_RESULT_ACCEPTED"] == 14
+        wait_for(lambda: len(core.fragments) == 2, 10, "the training loop to take both fragments")
+        assert [f.seq for f in core.fragments] == [12, 13] and service.control.get("a0").next_seq == 12
+    finally:
+        stream.close()
+        client.close()
+        service.stop()

@@ -17,10 +17,10 @@ import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from learner.service.codec import decode_fragment, encode_fragment
+from learner.service.codec import EPISODE_TENSORS, decode_fragment, encode_fragment, encode_tensor
 from learner.service.control import ControlState
 from learner.service.ids import MAX_ID_CHARS
-from learner.service.ingest import IngestLimits, IngestPipeline
+from learner.service.ingest import MAX_SEQ, SEEN_WINDOW, IngestLimits, IngestPipeline
 from learner.service.stats import StatusTracker
 from learner.service.synthetic import synthetic_fragment
 from physhsi.errors import DataError
@@ -32,6 +32,7 @@ OBS, AMP, T, M = 6, 8, 3, 2
 Mutation = Callable[[fragment_pb2.TrajectoryFragment], None]
 FLOAT_FIELDS = ("obs", "amp_obs", "actions", "logp", "task_rewards", "episode_stats.returns")
 TENSOR_FIELDS = ("obs", "amp_obs", "actions", "logp", "task_rewards", "terminations", "timeouts")
+WINDOW = 64  # a small seq window for the first-seq property
 SETTINGS = settings(
     max_examples=50, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
 )
@@ -68,6 +69,48 @@ def _shape(field: str, shape: list[int]) -> Mutation:
     return mutate
 
 
+def _episodes(msg: fragment_pb2.TrajectoryFragment) -> int:
+    """Returns the number of finished episodes in `msg` (the length of its returns vector)."""
+    count = len(msg.episode_stats.returns.data) // 4
+    assert count >= 2, "too few finished episodes in this fragment to corrupt"
+    return count
+
+
+def _episode_entry(field: str, index: int, value: float) -> Mutation:
+    """Fills episode_stats.<field> with valid ones (a fine value for every episode vector) but one `value`."""
+
+    def mutate(msg: fragment_pb2.TrajectoryFragment) -> None:
+        arr = np.ones(_episodes(msg), EPISODE_TENSORS[field][2])
+        arr[index % arr.size] = value
+        encode_tensor(arr, getattr(msg.episode_stats, field))
+
+    return mutate
+
+
+def _episode_shape(field: str, delta: int) -> Mutation:
+    """Makes episode_stats.<field> `delta` (non-zero, > -E) entries longer or shorter than the others."""
+
+    def mutate(msg: fragment_pb2.TrajectoryFragment) -> None:
+        dtype = EPISODE_TENSORS[field][2]
+        encode_tensor(np.ones(_episodes(msg) + delta, dtype), getattr(msg.episode_stats, field))
+
+    return mutate
+
+
+def _both_flags(index: int) -> Mutation:
+    """Marks one step as both terminated and timed out (and keeps timeout_obs consistent with timeouts)."""
+
+    def mutate(msg: fragment_pb2.TrajectoryFragment) -> None:
+        term = np.frombuffer(msg.terminations.data, np.bool_).copy()
+        timeouts = np.frombuffer(msg.timeouts.data, np.bool_).copy()
+        hit = np.flatnonzero(timeouts)
+        assert hit.size, "no timed-out step in this fragment"
+        term[hit[index % hit.size]] = True
+        msg.terminations.data = term.tobytes()
+
+    return mutate
+
+
 def _set(name: str, value: object) -> Mutation:
     return lambda msg: setattr(msg, name, value)
 
@@ -89,15 +132,23 @@ _bad_ids = st.one_of(
     st.from_regex(r"[A-Za-z0-9._:@/-]{1,128}", fullmatch=True).filter(lambda s: s != "a0"),  # unregistered
 )
 _ids = st.builds(_set, st.sampled_from(["actor_id", "incarnation"]), _bad_ids)
+_not_a_flag = st.floats(allow_nan=False, allow_infinity=False, width=32).filter(lambda x: x not in (0.0, 1.0))
+_flags = st.builds(_episode_entry, st.sampled_from(["successes", "falls"]), st.integers(0, 1000), _not_a_flag)
+_bad_lengths = st.integers(-(2**31), 0) | st.integers(10**7 + 1, 2**31 - 1)  # [1, 1e7] steps is the rule
+_lengths = st.builds(_episode_entry, st.just("lengths"), st.integers(0, 1000), _bad_lengths)
+_step_flags = st.builds(_both_flags, st.integers(0, T * M - 1))
+_episode_shapes = st.builds(
+    _episode_shape, st.sampled_from(list(EPISODE_TENSORS)), st.integers(-1, 3).filter(bool)
+)
 
 
 class IngestSide:
     """The ingest side of one service plus the obs normalizer its accepted fragments would feed."""
 
-    def __init__(self) -> None:
+    def __init__(self, window: int = SEEN_WINDOW) -> None:
         self.control = ControlState(1, max_registered=8)
         self.tracker = StatusTracker()
-        limits = IngestLimits(OBS, AMP, fragments_per_second=0.0)
+        limits = IngestLimits(OBS, AMP, fragments_per_second=0.0, seq_window=window)
         self.pipeline = IngestPipeline(limits, self.control, self.tracker, lambda: 0, queue_size=64)
         self.norm = RunningNorm(OBS)
         self.control.register("a0", "h", M, "i0")
@@ -135,7 +186,7 @@ def _same(a: dict[str, Any], b: dict[str, Any]) -> bool:
 
 
 @SETTINGS
-@given(st.one_of(_extremes, _shapes, _seqs, _ids))
+@given(st.one_of(_extremes, _shapes, _seqs, _ids, _flags, _lengths, _step_flags, _episode_shapes))
 def test_rejected_input_leaves_the_learner_state_unchanged(mutate: Mutation) -> None:
     learner = IngestSide()
     assert learner.submit(_msg(0)) is not None  # a valid fragment first: the state to protect
@@ -152,11 +203,39 @@ def test_rejected_input_leaves_the_learner_state_unchanged(mutate: Mutation) -> 
 
 
 @SETTINGS
-@given(st.one_of(_extremes, _shapes))
+@given(
+    first=st.integers(0, 2**20) | st.just(MAX_SEQ),
+    seq=st.integers(0, 2**64 - 1) | st.integers(0, 2**20 + 2 * WINDOW) | st.just(MAX_SEQ),
+)
+def test_a_first_seq_is_accepted_only_within_the_window_of_the_registered_next_seq(
+    first: int, seq: int
+) -> None:
+    """The first fragment of an incarnation: before the fix any seq up to MAX_SEQ was taken, and a first
+    2^53-1 made every later normal seq of the incarnation a duplicate."""
+    learner = IngestSide(window=WINDOW)
+    learner.control.register("a0", "h", M, "i0", next_seq=first)
+    before = learner.snapshot()
+    msg = _msg(0)
+    msg.seq = seq
+    if seq < first + WINDOW and seq <= MAX_SEQ:
+        assert learner.submit(msg) is not None
+        return
+    with pytest.raises(DataError, match="fragment field 'seq'"):
+        learner.submit(msg)
+    after = learner.snapshot()
+    assert learner.tracker.actor_stats()["a0"].rejects == 1  # a registered id's row counts the reject
+    after.pop("actors"), before.pop("actors")
+    assert _same(before, after) and learner.pipeline.state_sizes()["seq_windows"] == 0
+    msg.seq = first  # where the actor said it stands
+    assert learner.submit(msg) is not None and learner.tracker.totals.fragments_accepted == 1
+
+
+@SETTINGS
+@given(st.one_of(_extremes, _shapes, _flags, _lengths, _step_flags, _episode_shapes))
 def test_the_decoder_refuses_extreme_values_and_bad_shapes(mutate: Mutation) -> None:
     msg = _msg(1)
     mutate(msg)
-    with pytest.raises(DataError, match=r"fragment field '[a-z_.]+'"):
+    with pytest.raises(DataError, match=r"fragment fields? '[a-z_.]+'"):
         decode_fragment(msg, OBS, AMP)
 
 

@@ -25,15 +25,15 @@ _sym_db = _symbol_database.Default()
 from protos.physhsi.v1 import fragment_pb2 as protos_dot_physhsi_dot_v1_dot_fragment__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1fprotos/physhsi/v1/learner.proto\x12\nphyshsi.v1\x1a protos/physhsi/v1/fragment.proto\"\x91\x01\n\x0b\x46ragmentAck\x12\x10\n\x08\x61\x63tor_id\x18\x01 \x01(\t\x12\x13\n\x0bincarnation\x18\x02 \x01(\t\x12\x0b\n\x03seq\x18\x03 \x01(\x04\x12%\n\x06result\x18\x04 \x01(\x0e\x32\x15.physhsi.v1.AckResult\x12\x0e\n\x06\x63redit\x18\x05 \x01(\r\x12\x17\n\x0flearner_version\x18\x06 \x01(\x03\"8\n\x0eWeightsRequest\x12\x10\n\x08\x61\x63tor_id\x18\x01 \x01(\t\x12\x14\n\x0chave_version\x18\x02 \x01(\x03\"?\n\x0bNamedTensor\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\"\n\x06tensor\x18\x02 \x01(\x0b\x32\x12.physhsi.v1.Tensor\"J\n\rWeightsUpdate\x12\x0f\n\x07version\x18\x01 \x01(\x03\x12(\n\x07tensors\x18\x02 \x03(\x0b\x32\x17.physhsi.v1.NamedTensor\"X\n\x0fRegisterRequest\x12\x10\n\x08\x61\x63tor_id\x18\x01 \x01(\t\x12\x0c\n\x04host\x18\x02 \x01(\t\x12\x10\n\x08num_envs\x18\x03 \x01(\r\x12\x13\n\x0bincarnation\x18\x04 \x01(\t\"\xc4\x01\n\rRegisterReply\x12\x16\n\x0eschema_version\x18\x01 \x01(\r\x12\x16\n\x0eweight_version\x18\x02 \x01(\x03\x12\x13\n\x0bmax_unacked\x18\x03 \x01(\r\x12\x0e\n\x06paused\x18\x04 \x01(\x08\x12\x16\n\x0e\x64\x65sired_actors\x18\x05 \x01(\r\x12\x0f\n\x07obs_dim\x18\x06 \x01(\r\x12\x0f\n\x07\x61mp_dim\x18\x07 \x01(\r\x12\x12\n\naction_dim\x18\x08 \x01(\r\x12\x10\n\x08restarts\x18\t \x01(\r\"Q\n\x10HeartbeatRequest\x12\x10\n\x08\x61\x63tor_id\x18\x01 \x01(\t\x12\x13\n\x0bincarnation\x18\x02 \x01(\t\x12\x16\n\x0epolicy_version\x18\x03 \x01(\x03\"_\n\x0eHeartbeatReply\x12\r\n\x05known\x18\x01 \x01(\x08\x12\x0e\n\x06paused\x18\x02 \x01(\x08\x12\x16\n\x0e\x64\x65sired_actors\x18\x03 \x01(\r\x12\x16\n\x0eweight_version\x18\x04 \x01(\x03\"`\n\x0e\x43ontrolRequest\x12\x1b\n\x0e\x64\x65sired_actors\x18\x01 \x01(\rH\x00\x88\x01\x01\x12\x13\n\x06paused\x18\x02 \x01(\x08H\x01\x88\x01\x01\x42\x11\n\x0f_desired_actorsB\t\n\x07_paused\"6\n\x0c\x43ontrolReply\x12\x16\n\x0e\x64\x65sired_actors\x18\x01 \x01(\r\x12\x0e\n\x06paused\x18\x02 \x01(\x08\"\x0f\n\rStatusRequest\"\x1b\n\x0bStatusReply\x12\x0c\n\x04json\x18\x01 \x01(\t*p\n\tAckResult\x12\x1a\n\x16\x41\x43K_RESULT_UNSPECIFIED\x10\x00\x12\x17\n\x13\x41\x43K_RESULT_ACCEPTED\x10\x01\x12\x18\n\x14\x41\x43K_RESULT_DUPLICATE\x10\x02\x12\x14\n\x10\x41\x43K_RESULT_STALE\x10\x03\x32\xb3\x03\n\x07Learner\x12N\n\x0fStreamFragments\x12\x1e.physhsi.v1.TrajectoryFragment\x1a\x17.physhsi.v1.FragmentAck(\x01\x30\x01\x12K\n\x10SubscribeWeights\x12\x1a.physhsi.v1.WeightsRequest\x1a\x19.physhsi.v1.WeightsUpdate0\x01\x12\x42\n\x08Register\x12\x1b.physhsi.v1.RegisterRequest\x1a\x19.physhsi.v1.RegisterReply\x12\x45\n\tHeartbeat\x12\x1c.physhsi.v1.HeartbeatRequest\x1a\x1a.physhsi.v1.HeartbeatReply\x12?\n\x07\x43ontrol\x12\x1a.physhsi.v1.ControlRequest\x1a\x18.physhsi.v1.ControlReply\x12?\n\tGetStatus\x12\x19.physhsi.v1.StatusRequest\x1a\x17.physhsi.v1.StatusReplyb\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1fprotos/physhsi/v1/learner.proto\x12\nphyshsi.v1\x1a protos/physhsi/v1/fragment.proto\"\x91\x01\n\x0b\x46ragmentAck\x12\x10\n\x08\x61\x63tor_id\x18\x01 \x01(\t\x12\x13\n\x0bincarnation\x18\x02 \x01(\t\x12\x0b\n\x03seq\x18\x03 \x01(\x04\x12%\n\x06result\x18\x04 \x01(\x0e\x32\x15.physhsi.v1.AckResult\x12\x0e\n\x06\x63redit\x18\x05 \x01(\r\x12\x17\n\x0flearner_version\x18\x06 \x01(\x03\"8\n\x0eWeightsRequest\x12\x10\n\x08\x61\x63tor_id\x18\x01 \x01(\t\x12\x14\n\x0chave_version\x18\x02 \x01(\x03\"?\n\x0bNamedTensor\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\"\n\x06tensor\x18\x02 \x01(\x0b\x32\x12.physhsi.v1.Tensor\"J\n\rWeightsUpdate\x12\x0f\n\x07version\x18\x01 \x01(\x03\x12(\n\x07tensors\x18\x02 \x03(\x0b\x32\x17.physhsi.v1.NamedTensor\"j\n\x0fRegisterRequest\x12\x10\n\x08\x61\x63tor_id\x18\x01 \x01(\t\x12\x0c\n\x04host\x18\x02 \x01(\t\x12\x10\n\x08num_envs\x18\x03 \x01(\r\x12\x13\n\x0bincarnation\x18\x04 \x01(\t\x12\x10\n\x08next_seq\x18\x05 \x01(\x04\"\xc4\x01\n\rRegisterReply\x12\x16\n\x0eschema_version\x18\x01 \x01(\r\x12\x16\n\x0eweight_version\x18\x02 \x01(\x03\x12\x13\n\x0bmax_unacked\x18\x03 \x01(\r\x12\x0e\n\x06paused\x18\x04 \x01(\x08\x12\x16\n\x0e\x64\x65sired_actors\x18\x05 \x01(\r\x12\x0f\n\x07obs_dim\x18\x06 \x01(\r\x12\x0f\n\x07\x61mp_dim\x18\x07 \x01(\r\x12\x12\n\naction_dim\x18\x08 \x01(\r\x12\x10\n\x08restarts\x18\t \x01(\r\"Q\n\x10HeartbeatRequest\x12\x10\n\x08\x61\x63tor_id\x18\x01 \x01(\t\x12\x13\n\x0bincarnation\x18\x02 \x01(\t\x12\x16\n\x0epolicy_version\x18\x03 \x01(\x03\"_\n\x0eHeartbeatReply\x12\r\n\x05known\x18\x01 \x01(\x08\x12\x0e\n\x06paused\x18\x02 \x01(\x08\x12\x16\n\x0e\x64\x65sired_actors\x18\x03 \x01(\r\x12\x16\n\x0eweight_version\x18\x04 \x01(\x03\"`\n\x0e\x43ontrolRequest\x12\x1b\n\x0e\x64\x65sired_actors\x18\x01 \x01(\rH\x00\x88\x01\x01\x12\x13\n\x06paused\x18\x02 \x01(\x08H\x01\x88\x01\x01\x42\x11\n\x0f_desired_actorsB\t\n\x07_paused\"6\n\x0c\x43ontrolReply\x12\x16\n\x0e\x64\x65sired_actors\x18\x01 \x01(\r\x12\x0e\n\x06paused\x18\x02 \x01(\x08\"\x0f\n\rStatusRequest\"\x1b\n\x0bStatusReply\x12\x0c\n\x04json\x18\x01 \x01(\t*p\n\tAckResult\x12\x1a\n\x16\x41\x43K_RESULT_UNSPECIFIED\x10\x00\x12\x17\n\x13\x41\x43K_RESULT_ACCEPTED\x10\x01\x12\x18\n\x14\x41\x43K_RESULT_DUPLICATE\x10\x02\x12\x14\n\x10\x41\x43K_RESULT_STALE\x10\x03\x32\xb3\x03\n\x07Learner\x12N\n\x0fStreamFragments\x12\x1e.physhsi.v1.TrajectoryFragment\x1a\x17.physhsi.v1.FragmentAck(\x01\x30\x01\x12K\n\x10SubscribeWeights\x12\x1a.physhsi.v1.WeightsRequest\x1a\x19.physhsi.v1.WeightsUpdate0\x01\x12\x42\n\x08Register\x12\x1b.physhsi.v1.RegisterRequest\x1a\x19.physhsi.v1.RegisterReply\x12\x45\n\tHeartbeat\x12\x1c.physhsi.v1.HeartbeatRequest\x1a\x1a.physhsi.v1.HeartbeatReply\x12?\n\x07\x43ontrol\x12\x1a.physhsi.v1.ControlRequest\x1a\x18.physhsi.v1.ControlReply\x12?\n\tGetStatus\x12\x19.physhsi.v1.StatusRequest\x1a\x17.physhsi.v1.StatusReplyb\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
 _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'protos.physhsi.v1.learner_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
-  _globals['_ACKRESULT']._serialized_start=1097
-  _globals['_ACKRESULT']._serialized_end=1209
+  _globals['_ACKRESULT']._serialized_start=1115
+  _globals['_ACKRESULT']._serialized_end=1227
   _globals['_FRAGMENTACK']._serialized_start=82
   _globals['_FRAGMENTACK']._serialized_end=227
   _globals['_WEIGHTSREQUEST']._serialized_start=229
@@ -43,21 +43,21 @@ if not _descriptor._USE_C_DESCRIPTORS:
   _globals['_WEIGHTSUPDATE']._serialized_start=352
   _globals['_WEIGHTSUPDATE']._serialized_end=426
   _globals['_REGISTERREQUEST']._serialized_start=428
-  _globals['_REGISTERREQUEST']._serialized_end=516
-  _globals['_REGISTERREPLY']._serialized_start=519
-  _globals['_REGISTERREPLY']._serialized_end=715
-  _globals['_HEARTBEATREQUEST']._serialized_start=717
-  _globals['_HEARTBEATREQUEST']._serialized_end=798
-  _globals['_HEARTBEATREPLY']._serialized_start=800
-  _globals['_HEARTBEATREPLY']._serialized_end=895
-  _globals['_CONTROLREQUEST']._serialized_start=897
-  _globals['_CONTROLREQUEST']._serialized_end=993
-  _globals['_CONTROLREPLY']._serialized_start=995
-  _globals['_CONTROLREPLY']._serialized_end=1049
-  _globals['_STATUSREQUEST']._serialized_start=1051
-  _globals['_STATUSREQUEST']._serialized_end=1066
-  _globals['_STATUSREPLY']._serialized_start=1068
-  _globals['_STATUSREPLY']._serialized_end=1095
-  _globals['_LEARNER']._serialized_start=1212
-  _globals['_LEARNER']._serialized_end=1647
+  _globals['_REGISTERREQUEST']._serialized_end=534
+  _globals['_REGISTERREPLY']._serialized_start=537
+  _globals['_REGISTERREPLY']._serialized_end=733
+  _globals['_HEARTBEATREQUEST']._serialized_start=735
+  _globals['_HEARTBEATREQUEST']._serialized_end=816
+  _globals['_HEARTBEATREPLY']._serialized_start=818
+  _globals['_HEARTBEATREPLY']._serialized_end=913
+  _globals['_CONTROLREQUEST']._serialized_start=915
+  _globals['_CONTROLREQUEST']._serialized_end=1011
+  _globals['_CONTROLREPLY']._serialized_start=1013
+  _globals['_CONTROLREPLY']._serialized_end=1067
+  _globals['_STATUSREQUEST']._serialized_start=1069
+  _globals['_STATUSREQUEST']._serialized_end=1084
+  _globals['_STATUSREPLY']._serialized_start=1086
+  _globals['_STATUSREPLY']._serialized_end=1113
+  _globals['_LEARNER']._serialized_start=1230
+  _globals['_LEARNER']._serialized_end=1665
 # @@protoc_insertion_point(module_scope)

@@ -60,16 +60,18 @@ class WeightsUpdate(_message.Message):
     def __init__(self, version: _Optional[int] = ..., tensors: _Optional[_Iterable[_Union[NamedTensor, _Mapping]]] = ...) -> None: ...
 
 class RegisterRequest(_message.Message):
-    __slots__ = ("actor_id", "host", "num_envs", "incarnation")
+    __slots__ = ("actor_id", "host", "num_envs", "incarnation", "next_seq")
     ACTOR_ID_FIELD_NUMBER: _ClassVar[int]
     HOST_FIELD_NUMBER: _ClassVar[int]
     NUM_ENVS_FIELD_NUMBER: _ClassVar[int]
     INCARNATION_FIELD_NUMBER: _ClassVar[int]
+    NEXT_SEQ_FIELD_NUMBER: _ClassVar[int]
     actor_id: str
     host: str
     num_envs: int
     incarnation: str
-    def __init__(self, actor_id: _Optional[str] = ..., host: _Optional[str] = ..., num_envs: _Optional[int] = ..., incarnation: _Optional[str] = ...) -> None: ...
+    next_seq: int
+    def __init__(self, actor_id: _Optional[str] = ..., host: _Optional[str] = ..., num_envs: _Optional[int] = ..., incarnation: _Optional[str] = ..., next_seq: _Optional[int] = ...) -> None: ...
 
 class RegisterReply(_message.Message):
     __slots__ = ("schema_version", "weight_version", "max_unacked", "paused", "desired_actors", "obs_dim", "amp_dim", "action_dim", "restarts")
