@@ -24,11 +24,10 @@ from learner.service.trainer_loop import Checkpointer, Core, TrainingLoop, core_
 from learner.service.version_mark import VersionMarkSink
 from learner.service.weights import MultiSink, WeightHub, WeightSink
 from learner.service.weights_redis import RedisWeightSink, redis_client
-from learner.service.wire import SERVICE_NAME, add_learner_servicer
+from learner.service.wire import SERVICE_NAME, add_health_servicer, add_learner_servicer
 from physhsi.config import Config
 from physhsi.errors import ConfigError
 from physhsi.fragment import ValueBounds
-from protos.physhsi.v1 import health_pb2_grpc
 
 log = logging.getLogger(__name__)
 
@@ -220,7 +219,7 @@ class LearnerService:
             maximum_concurrent_rpcs=threads + self.limits.control_workers,
         )
         add_learner_servicer(self.servicer, server, self.tracker.malformed)
-        health_pb2_grpc.add_HealthServicer_to_server(self.health, server)
+        add_health_servicer(self.health, server, self.tracker.malformed)
         host = f"[{o.bind}]" if ":" in o.bind else o.bind
         port = server.add_insecure_port(f"{host}:{o.grpc_port}")
         if port == 0:

@@ -1,4 +1,4 @@
-"""Registers the Learner servicer with deserializers that tolerate garbage bytes.
+"""Registers the Learner and the gRPC Health servicers with deserializers that tolerate garbage bytes.
 
 grpc's generated `add_LearnerServicer_to_server` parses requests with `Message.FromString`; on bytes that
 are not a valid message that raises inside grpc, which answers `INTERNAL: Exception deserializing
@@ -15,12 +15,14 @@ from typing import Any
 import grpc
 from google.protobuf.message import DecodeError, Message
 
-from protos.physhsi.v1 import fragment_pb2, learner_pb2
+from protos.physhsi.v1 import fragment_pb2, health_pb2, learner_pb2
 
 SERVICE_NAME = "physhsi.v1.Learner"
+HEALTH_SERVICE_NAME = "grpc.health.v1.Health"
+MethodTable = dict[str, tuple[str, type[Message], type[Message]]]
 
 # method -> (kind, request type, response type); kinds: uu unary-unary, us unary-stream, ss stream-stream
-_METHODS: dict[str, tuple[str, type[Message], type[Message]]] = {
+_METHODS: MethodTable = {
     "StreamFragments": ("ss", fragment_pb2.TrajectoryFragment, learner_pb2.FragmentAck),
     "SubscribeWeights": ("us", learner_pb2.WeightsRequest, learner_pb2.WeightsUpdate),
     "Register": ("uu", learner_pb2.RegisterRequest, learner_pb2.RegisterReply),
@@ -28,6 +30,11 @@ _METHODS: dict[str, tuple[str, type[Message], type[Message]]] = {
     "Control": ("uu", learner_pb2.ControlRequest, learner_pb2.ControlReply),
     "GetStatus": ("uu", learner_pb2.StatusRequest, learner_pb2.StatusReply),
 }
+_HEALTH_METHODS: MethodTable = {
+    "Check": ("uu", health_pb2.HealthCheckRequest, health_pb2.HealthCheckResponse),
+    "Watch": ("us", health_pb2.HealthCheckRequest, health_pb2.HealthCheckResponse),
+}
+METHODS: dict[str, MethodTable] = {SERVICE_NAME: _METHODS, HEALTH_SERVICE_NAME: _HEALTH_METHODS}
 
 
 @dataclass(frozen=True)
@@ -78,8 +85,8 @@ def _wrap(kind: str, method: str, behavior: Callable[..., Any], count: Callable[
     return unary
 
 
-def add_learner_servicer(servicer: Any, server: grpc.Server, on_malformed: Callable[[], None]) -> None:
-    """Registers every physhsi.v1.Learner method of `servicer`; `on_malformed()` counts garbage requests."""
+def _add_tolerant(service: str, servicer: Any, server: grpc.Server, on_malformed: Callable[[], None]) -> None:
+    """Registers every method of `service` (a key of METHODS) implemented by `servicer` on `server`."""
     factories = {
         "uu": grpc.unary_unary_rpc_method_handler,
         "us": grpc.unary_stream_rpc_method_handler,
@@ -91,8 +98,18 @@ def add_learner_servicer(servicer: Any, server: grpc.Server, on_malformed: Calla
             request_deserializer=_tolerant(request_type),
             response_serializer=response_type.SerializeToString,
         )
-        for method, (kind, request_type, response_type) in _METHODS.items()
+        for method, (kind, request_type, response_type) in METHODS[service].items()
     }
-    server.add_generic_rpc_handlers((grpc.method_handlers_generic_handler(SERVICE_NAME, handlers),))
+    server.add_generic_rpc_handlers((grpc.method_handlers_generic_handler(service, handlers),))
     if hasattr(server, "add_registered_method_handlers"):  # grpc >= 1.62 routes registered methods faster
-        server.add_registered_method_handlers(SERVICE_NAME, handlers)
+        server.add_registered_method_handlers(service, handlers)
+
+
+def add_learner_servicer(servicer: Any, server: grpc.Server, on_malformed: Callable[[], None]) -> None:
+    """Registers every physhsi.v1.Learner method of `servicer`; `on_malformed()` counts garbage requests."""
+    _add_tolerant(SERVICE_NAME, servicer, server, on_malformed)
+
+
+def add_health_servicer(servicer: Any, server: grpc.Server, on_malformed: Callable[[], None]) -> None:
+    """Registers grpc.health.v1.Health (Check, Watch) of `servicer`, garbage requests counted like above."""
+    _add_tolerant(HEALTH_SERVICE_NAME, servicer, server, on_malformed)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from dataclasses import replace
+from typing import Any
 
 import grpc
 import numpy as np
@@ -20,10 +21,10 @@ from learner.service.codec import encode_fragment, encode_tensor
 from learner.service.server import LearnerService, ServiceOptions
 from learner.service.sink_core import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
-from learner.service.wire import _METHODS, SERVICE_NAME
+from learner.service.wire import HEALTH_SERVICE_NAME, METHODS, SERVICE_NAME
 from physhsi.config import load_config
 from physhsi.fragment import ValueBounds
-from protos.physhsi.v1 import fragment_pb2, learner_pb2
+from protos.physhsi.v1 import fragment_pb2, health_pb2, learner_pb2
 
 OBS, AMP, T, M = 10, 16, 4, 2
 Mutation = Callable[[fragment_pb2.TrajectoryFragment], None]
@@ -152,11 +153,11 @@ def test_samples_received_counts_only_validated_fragments(
     assert service.status()["samples"]["received"] == T * M
 
 
-def _raw_call(service: LearnerService, method: str, payload: bytes) -> grpc.RpcError:
-    """Sends `payload` as the request bytes of `method`; returns the RpcError it must end with."""
+def _raw_call(service: LearnerService, rpc: str, method: str, payload: bytes) -> grpc.RpcError:
+    """Sends `payload` as the request bytes of `rpc`.`method`; returns the RpcError it must end with."""
     channel = grpc.insecure_channel(service.grpc_address)
-    kind = _METHODS[method][0]
-    path = f"/{SERVICE_NAME}/{method}"
+    kind = METHODS[rpc][method][0]
+    path = f"/{rpc}/{method}"
     ident: Callable[[bytes], bytes] = lambda b: b  # noqa: E731 - raw bytes both ways
     try:
         if kind == "ss":
@@ -172,25 +173,30 @@ def _raw_call(service: LearnerService, method: str, payload: bytes) -> grpc.RpcE
     raise AssertionError(f"{method} accepted garbage bytes")
 
 
-@pytest.mark.parametrize("method", ["StreamFragments", "Register", "SubscribeWeights"])
+@pytest.mark.parametrize(
+    ("rpc", "method"),
+    [(SERVICE_NAME, "StreamFragments"), (SERVICE_NAME, "Register"), (SERVICE_NAME, "SubscribeWeights"),
+     (HEALTH_SERVICE_NAME, "Check"), (HEALTH_SERVICE_NAME, "Watch")],
+)  # fmt: skip
 def test_garbage_protobuf_bytes_are_invalid_argument_and_counted(
-    served: tuple[LearnerService, SinkCore, LearnerClient], method: str
+    served: tuple[LearnerService, SinkCore, LearnerClient], rpc: str, method: str
 ) -> None:
     service, _, client = served
-    err = _raw_call(service, method, b"\xff\xff\xff\xff\x0f garbage")
-    assert err.code() == grpc.StatusCode.INVALID_ARGUMENT, err.details()
-    request_type = _METHODS[method][1].DESCRIPTOR.full_name
+    err = _raw_call(service, rpc, method, b"\xff\xff\xff\xff\x0f garbage")
+    assert err.code() == grpc.StatusCode.INVALID_ARGUMENT, err.details()  # before: INTERNAL for Health
+    request_type = METHODS[rpc][method][1].DESCRIPTOR.full_name
     assert f"not a valid {request_type} message" in (err.details() or "")
     status = service.status()
     assert status["fragments"]["malformed"] == 1 and status["samples"]["received"] == 0
     assert _send(client, _msg(0))[1] is None  # the service is unharmed
-    assert service.healthy()[0]
+    assert service.healthy()[0] and client.health() == health_pb2.HealthCheckResponse.SERVING
 
 
-def test_every_learner_rpc_gets_the_tolerant_deserializer() -> None:
-    methods = learner_pb2.DESCRIPTOR.services_by_name["Learner"].methods
-    assert {m.name: m.input_type.full_name for m in methods} == {
-        name: spec[1].DESCRIPTOR.full_name for name, spec in _METHODS.items()
+@pytest.mark.parametrize(("module", "name"), [(learner_pb2, "Learner"), (health_pb2, "Health")])
+def test_every_rpc_gets_the_tolerant_deserializer(module: Any, name: str) -> None:
+    service = module.DESCRIPTOR.services_by_name[name]
+    assert {m.name: m.input_type.full_name for m in service.methods} == {
+        method: spec[1].DESCRIPTOR.full_name for method, spec in METHODS[service.full_name].items()
     }
 
 
