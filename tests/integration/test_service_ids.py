@@ -6,7 +6,9 @@ windows, stats rows); registrations that stop heartbeating expire with all their
 
 from __future__ import annotations
 
+import gc
 import time
+import tracemalloc
 from collections.abc import Iterator
 
 import grpc
@@ -110,6 +112,31 @@ def test_rejected_fragments_with_distinct_ids_leave_no_state(
     status = service.status()
     assert status["fragments"]["rejected"] == 50 and status["samples"]["received"] == T * M
     assert [r["id"] for r in status["actors"]] == ["a0"] and status["actors"][0]["rejects"] == 0
+
+
+def test_rejected_fragments_with_distinct_2mb_ids_do_not_grow_the_learner(
+    served: tuple[LearnerService, LearnerClient],
+) -> None:
+    """The report's numbers (40 ids of 2 MB: +84 MB, never freed), measured with tracemalloc: the learner
+    runs in this process, so every Python object its threads keep (dict keys, stats rows) is traced."""
+    service, client = served
+    client.register("a0", "h", M, "i0")
+    assert _stream_error(client, _msg()) is None
+    for i in range(3):  # warm-up: grpc's and the tracker's first-use allocations are not the point
+        assert _stream_error(client, _msg(actor=f"w{i}" + "z" * (2 << 20))) is not None
+    gc.collect()
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        for i in range(40):
+            err = _stream_error(client, _msg(actor=f"{i:02d}" + "z" * (2 << 20)))
+            assert err is not None and err.code() == grpc.StatusCode.INVALID_ARGUMENT
+        gc.collect()
+        grown = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+    assert grown < 5 * 2**20, f"40 rejected 2 MB ids grew the learner by {grown / 2**20:.1f} MB"
+    assert service.status()["fragments"]["rejected"] == 43
 
 
 def test_registrations_that_stop_heartbeating_expire_with_their_state() -> None:
