@@ -17,6 +17,7 @@ from typing import Any
 
 import redis
 
+from learner.service.ids import id_problem
 from physhsi.errors import ConfigError, PhyshsiError
 
 log = logging.getLogger(__name__)
@@ -90,7 +91,25 @@ class RedisControlMirror:
 
 
 def _s(value: Any) -> str:
-    return value.decode() if isinstance(value, bytes) else str(value)
+    return value.decode(errors="replace") if isinstance(value, bytes) else str(value)
+
+
+def _valid_record(key: str, rec: ActorRecord) -> bool:
+    """Returns True when a record read from Redis follows the id rules of Register (`ids.id_problem`).
+
+    Redis is not the learner's own memory: a foreign writer, an older learner or a hand edit may have put
+    a megabyte id or terminal escapes there. A bad record is dropped with a warning that shows at most 64
+    characters of the key, escaped.
+    """
+    fields = {"actor_id": rec.actor_id, "incarnation": rec.incarnation}
+    problems = [f"{name} {why}" for name, value in fields.items() if (why := id_problem(str(value)))]
+    if (why := id_problem(str(rec.host), allow_empty=True)) is not None:
+        problems.append(f"host {why}")
+    if rec.actor_id != key:
+        problems.append("actor_id differs from its hash field")
+    if problems:
+        log.warning("ignoring actor record %s in redis: %s", ascii(key[:64]), "; ".join(problems))
+    return not problems
 
 
 class ControlState:
@@ -125,7 +144,9 @@ class ControlState:
         if "desired_actors" in control:
             self.desired_actors = min(int(control["desired_actors"]), self.max_actors)
             self.paused = control.get("paused", "0") == "1"
-        self._actors = actors
+        self._actors = {key: rec for key, rec in actors.items() if _valid_record(key, rec)}
+        if len(self._actors) < len(actors):
+            self._dirty = True  # the next sync rewrites Redis without the dropped records
 
     def register(
         self, actor_id: str, host: str, num_envs: int, incarnation: str, next_seq: int = 0

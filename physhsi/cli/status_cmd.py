@@ -42,12 +42,23 @@ def fetch_status(address: str, token: str = "", timeout: float = 5.0) -> dict[st
         raise ConfigError(f"--learner {address}: cannot reach the status endpoint ({exc})") from None
 
 
+def printable(text: str) -> str:
+    """Returns `text` with every non-printable character (control, escape, bidi, ...) as a Python escape.
+
+    The status document carries ids an actor (or whatever wrote to Redis) chose: printed raw, `\x1b[31m`
+    would recolour or rewrite the operator's terminal.
+    """
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else ascii(c)[1:-1] for c in text)
+
+
 def _fmt(value: Any) -> str:
     if value is None:
         return "-"
     if isinstance(value, float):
         return f"{value:.3g}"
-    return str(value)
+    return printable(str(value))
 
 
 def _episodes_line(doc: dict[str, Any]) -> str:
@@ -74,7 +85,7 @@ def _training_lines(doc: dict[str, Any]) -> list[str]:
 
 
 def format_status(doc: dict[str, Any]) -> str:
-    """Returns a human-readable summary plus one table row per actor."""
+    """Returns a human-readable summary plus one table row per actor; non-printable characters escaped."""
     s, f = doc["samples"], doc["fragments"]
     lines = [
         f"weight version {doc['weight_version']}   updates {doc['updates']}   uptime {doc['uptime_s']:.0f} s",
@@ -95,7 +106,7 @@ def format_status(doc: dict[str, Any]) -> str:
     lines.append("")
     lines.append("  ".join(c.ljust(w) for c, w in zip(cols, widths, strict=True)))
     lines += ["  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)) for r in rows]
-    return "\n".join(lines)
+    return "\n".join(printable(line) for line in lines)  # also keys (loss names) that skip _fmt
 
 
 def run(args: argparse.Namespace) -> int:

@@ -7,6 +7,8 @@ windows, stats rows); registrations that stop heartbeating expire with all their
 from __future__ import annotations
 
 import gc
+import json
+import logging
 import time
 import tracemalloc
 from collections.abc import Iterator
@@ -20,7 +22,9 @@ from learner.service.client import LearnerClient
 from learner.service.codec import encode_fragment
 from learner.service.server import LearnerService, ServiceOptions
 from learner.service.sink_core import SinkCore
+from learner.service.status_http import StatusHTTPServer
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
+from physhsi.cli.main import main as cli_main
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
 
 OBS, AMP, T, M = 10, 16, 4, 2
@@ -234,3 +238,65 @@ def test_an_expired_actor_re_registers_and_loses_no_fragment() -> None:
     finally:
         client.close()
         service.stop()
+
+
+def _record(actor_id: str, **kw: object) -> str:
+    now = time.time()
+    rec = {"actor_id": actor_id, "host": "h", "num_envs": M, "incarnation": "i0", "registered_at": now,
+           "last_seen": now, **kw}  # fmt: skip
+    return json.dumps(rec)
+
+
+def test_redis_records_with_bad_ids_are_dropped_at_load(
+    redis_server: RedisServer,  # noqa: F811
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """Register refuses these ids, but Redis is not the learner's own memory (a foreign writer, an older
+    learner, a hand edit): a restarted learner must not load them into its registry and status."""
+    records = {
+        "a0": _record("a0"),
+        "\x1b[31mred": _record("\x1b[31mred"),
+        "x" * (1 << 20): _record("x" * (1 << 20)),
+        "b0": _record("b0", incarnation="i\n0"),
+        "c0": _record("c0", host="h\x07"),
+        "d0": _record("someone-else"),
+    }
+    redis_server.client().hset("physhsi:actors", mapping=records)  # type: ignore[arg-type]
+    with caplog.at_level(logging.WARNING, logger="learner.service.control"):
+        service = _service(redis_url=redis_server.url)
+    try:
+        assert [r.actor_id for r in service.control.actors()] == ["a0"]
+        assert [r["id"] for r in service.status()["actors"]] == ["a0"]
+        warned = [r.getMessage() for r in caplog.records if "ignoring actor record" in r.getMessage()]
+        assert len(warned) == 5 and all("\x1b" not in w and "\x07" not in w and len(w) < 300 for w in warned)
+        client = redis_server.client()
+        deadline = time.monotonic() + 10.0
+        while client.hkeys("physhsi:actors") != [b"a0"]:  # the maintenance sync rewrites the mirror
+            assert time.monotonic() < deadline, "the dropped records stayed in redis"
+            time.sleep(0.1)
+    finally:
+        service.stop()
+
+
+def test_physhsi_status_escapes_control_characters_in_ids(
+    served: tuple[LearnerService, LearnerClient], capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A status document from a learner that still lets such ids through (an older one, or one reading a
+    Redis someone wrote to) over real HTTP: `physhsi status` prints them escaped, never raw."""
+    service, client = served
+    client.register("a0", "h", M, "i0")
+    doc = service.status()
+    evil = {"id": "\x1b[31mred", "host": "h\x07\x1b]0;title\x07", "incarnation": "i\n0\u202e"}
+    doc["actors"].append({**doc["actors"][0], **evil})
+    doc["losses"] = {"\x1b[2Jloss": 1.0}
+    http = StatusHTTPServer("127.0.0.1", 0, lambda: doc, lambda: (True, "serving")).start()
+    try:
+        assert cli_main(["status", "--learner", f"127.0.0.1:{http.port}"]) == 0
+    finally:
+        http.stop()
+    out = capsys.readouterr().out
+    assert all(c.isprintable() or c == "\n" for c in out), [c for c in out if not c.isprintable()][:5]
+    assert "\\x1b[31mred" in out and "h\\x07\\x1b]0;title\\x07" in out and "i\\n0\\u202e" in out
+    assert "\\x1b[2Jloss=1" in out
+    rows = [line for line in out.splitlines() if line.startswith(("a0 ", "\\x1b[31mred "))]
+    assert len(rows) == 2  # one table row each: the escaped newline does not break the table
