@@ -60,6 +60,7 @@ class ServiceOptions:
     seq_window: int = 4096
     max_registered_actors: int = 1024
     expire_after: float = 60.0  # s without heartbeat/fragment before a registration is dropped; 0 = never
+    status_max_connections: int = 32  # open HTTP status connections at once (status_http.py)
 
     @classmethod
     def from_config(cls, cfg: Config, obs_dim: int, amp_dim: int, **overrides: Any) -> ServiceOptions:
@@ -88,6 +89,7 @@ class ServiceOptions:
             bounds=ValueBounds.from_service(s),
             seq_window=s.seq_window,
             max_registered_actors=s.max_registered_actors,
+            status_max_connections=s.status_max_connections,
             expire_after=cfg.actors.expire_after_seconds or 6.0 * cfg.actors.stale_after_seconds,
         )
         return replace(base, **overrides)
@@ -237,6 +239,7 @@ class LearnerService:
                 self._http = StatusHTTPServer(
                     self.options.bind, self.options.status_port, self.status, self.healthy,
                     self.options.token, history=self.tracker.history, previews=self.previews,
+                    max_connections=self.options.status_max_connections,
                 ).start()  # fmt: skip
             except OSError as exc:
                 self.stop()

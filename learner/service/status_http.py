@@ -46,6 +46,8 @@ _PAGE_HEADERS = {
     "Cache-Control": "no-cache",
 }
 
+MAX_CONNECTIONS = 32  # default cap on open connections (service.status_max_connections)
+
 # A preview's clip never changes once made (a new one gets a new ID), but it is still private data.
 _MEDIA_HEADERS = {"Cache-Control": "private, max-age=3600", "X-Content-Type-Options": "nosniff"}
 
@@ -137,8 +139,56 @@ class _StatusCollector:
 _DISCONNECTS = (ConnectionError, TimeoutError)
 
 
+_BUSY = b"HTTP/1.1 503 Service Unavailable\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"
+
+
 class _QuietHTTPServer(ThreadingHTTPServer):
+    """Threaded server with at most `max_connections` connections (one thread each) open at a time.
+
+    A connection beyond the cap gets a bare 503 (sent without blocking) and is closed at once, so idle or
+    slow clients hold at most that many threads, each for at most the handler's deadline.
+    """
+
     daemon_threads = True
+
+    def __init__(self, address: tuple[str, int], handler: type[BaseHTTPRequestHandler], cap: int) -> None:
+        self.max_connections = max(1, int(cap))
+        self.open_connections = 0
+        self.refused = 0
+        self._count_lock = threading.Lock()
+        super().__init__(address, handler)
+
+    def verify_request(self, request: Any, client_address: Any) -> bool:
+        """Takes a connection slot; returns False (the socket is then closed) when none is free."""
+        with self._count_lock:
+            if self.open_connections < self.max_connections:
+                self.open_connections += 1
+                return True
+            self.refused += 1
+        log.debug("status client %s refused: %d connections open", client_address, self.max_connections)
+        with contextlib.suppress(OSError):  # a full send buffer or a gone client: just close
+            request.send(_BUSY, socket.MSG_DONTWAIT)
+            request.recv(1 << 16, socket.MSG_DONTWAIT)  # what already arrived: closing on unread data resets
+        return False
+
+    def process_request(self, request: Any, client_address: Any) -> None:
+        """Starts the connection's thread; gives the slot back if that fails."""
+        try:
+            super().process_request(request, client_address)
+        except BaseException:
+            self._release()
+            raise
+
+    def process_request_thread(self, request: Any, client_address: Any) -> None:
+        """Serves one connection in its thread, then gives its slot back."""
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self._release()
+
+    def _release(self) -> None:
+        with self._count_lock:
+            self.open_connections -= 1
 
     def handle_error(self, request: Any, client_address: Any) -> None:
         """Logs a client disconnect as one debug line; anything else keeps the default traceback."""
@@ -156,7 +206,7 @@ class StatusHTTPServer:
     `previews` holds the policy previews behind /previews (without it the list is empty).
     `request_timeout_s` bounds each connection: a client that has not sent its whole request and read the
     answer within that many seconds is disconnected (idle and slowloris connections would otherwise hold
-    a thread each, forever).
+    a thread each, forever). At most `max_connections` are open at once; one more gets a 503 and is closed.
     """
 
     def __init__(
@@ -169,14 +219,20 @@ class StatusHTTPServer:
         history: HistoryFn | None = None,
         request_timeout_s: float = 10.0,
         previews: PreviewStore | None = None,
+        max_connections: int = MAX_CONNECTIONS,
     ) -> None:
         registry = CollectorRegistry(auto_describe=False)
         registry.register(_StatusCollector(status))  # type: ignore[arg-type]
         store = previews if previews is not None else PreviewStore(None)
         routes = _Routes(status, health, history or list, registry, dashboard_html(), store)
         handler = _make_handler(routes, token, request_timeout_s)
-        self._httpd = _QuietHTTPServer((host, port), handler)
+        self._httpd = _QuietHTTPServer((host, port), handler, max_connections)
         self._thread = threading.Thread(target=self._httpd.serve_forever, name="status-http", daemon=True)
+
+    @property
+    def refused(self) -> int:
+        """Returns how many connections were refused because `max_connections` were open."""
+        return self._httpd.refused
 
     @property
     def port(self) -> int:

@@ -126,6 +126,7 @@ RULES: tuple[Rule, ...] = _rules(
         "service.max_abs_episode_return": above(0),
         "service.seq_window": at_least(1),
         "service.max_registered_actors": at_least(1),
+        "service.status_max_connections": at_least(1),
     }
 )
 

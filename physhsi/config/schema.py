@@ -204,6 +204,7 @@ class ServiceConfig:
     max_abs_episode_return: float = 1e6  # episode_stats.returns
     seq_window: int = 4096  # a fragment's seq may lead the newest seen seq of its incarnation by this much
     max_registered_actors: int = 1024  # Register of a new id beyond this many gets RESOURCE_EXHAUSTED
+    status_max_connections: int = 32  # HTTP status server: open connections at once; more get a 503
 
 
 @dataclass(frozen=True)

@@ -1,20 +1,30 @@
-"""The status HTTP server drops idle, half-sent and trickling connections and shrugs off disconnects."""
+"""The status HTTP server drops idle, half-sent and trickling connections, caps how many are open at once
+and shrugs off disconnects."""
 
 from __future__ import annotations
 
+import http.client
 import json
 import socket
 import struct
 import threading
 import time
+import urllib.error
 import urllib.request
 from collections.abc import Iterator
 
+import numpy as np
 import pytest
+from train_support import wait_for
 
+from learner.service.server import LearnerService, ServiceOptions
+from learner.service.sink_core import SinkCore
 from learner.service.status_http import StatusHTTPServer
+from learner.service.synthetic import mlp_arrays
+from physhsi.config import load_config
 
 TIMEOUT_S = 0.6
+CAP = 4  # max_connections of the cap tests
 
 
 @pytest.fixture
@@ -92,3 +102,70 @@ def test_clients_that_disconnect_mid_request_print_no_traceback(
     assert _healthz(server)["ok"]
     err = capfd.readouterr().err
     assert "Traceback" not in err and "Exception" not in err
+
+
+def _refused(srv: StatusHTTPServer) -> bool:
+    """Returns True when a fresh GET /healthz is turned away: a 503, or the connection closed or reset
+    (the server closes a refused connection at once, possibly before the request has arrived)."""
+    try:
+        _healthz(srv)
+    except urllib.error.HTTPError as exc:
+        return exc.code == 503
+    except (ConnectionError, http.client.HTTPException):
+        return True
+    return False
+
+
+def _healthz_when_free(srv: StatusHTTPServer, what: str) -> dict:
+    """Returns /healthz from fresh clients, retried (bounded) while the server refuses them with a 503."""
+    busy = (urllib.error.URLError, ConnectionError, http.client.HTTPException)
+    return wait_for(lambda: _healthz(srv), 30, what, tolerate=busy)
+
+
+def test_connections_beyond_the_cap_are_refused_and_a_freed_slot_serves_healthz() -> None:
+    srv = StatusHTTPServer("127.0.0.1", 0, lambda: {}, lambda: (True, "serving"), request_timeout_s=60.0,
+                           max_connections=CAP).start()  # fmt: skip
+    held = [_connect(srv) for _ in range(CAP)]  # accepted first (the accept queue is FIFO), then idle
+    try:
+        extra = [_connect(srv) for _ in range(5 * CAP)]
+        for sock in extra:  # before the cap: each took a thread and sat there for the whole deadline
+            assert sock.recv(4096).startswith(b"HTTP/1.1 503"), "a connection past the cap was served"
+            _closed_after(sock)  # and closed by the server (else recv times out after 5 s)
+            sock.close()
+        assert srv.refused == 5 * CAP
+        assert _refused(srv)  # a fresh client too, while every slot is held
+        held.pop().close()  # one idle client leaves: its slot comes back
+        assert _healthz_when_free(srv, "a freed slot to serve /healthz")["ok"]
+    finally:
+        for sock in held:
+            sock.close()
+        srv.stop()
+
+
+def test_the_cap_comes_from_the_config() -> None:
+    cfg = load_config(None, ["service.status_max_connections=3"])
+    opts = ServiceOptions.from_config(cfg, 4, 4, grpc_port=0, status_port=0)
+    core = SinkCore(mlp_arrays(np.random.default_rng(0), 4, (8,), 28), 10**9)
+    service = LearnerService(core, opts).start()
+    held = [socket.create_connection(("127.0.0.1", service.status_port), timeout=5) for _ in range(3)]
+    try:
+        with socket.create_connection(("127.0.0.1", service.status_port), timeout=5) as fourth:
+            assert fourth.recv(4096).startswith(b"HTTP/1.1 503")
+    finally:
+        for sock in held:
+            sock.close()
+        service.stop()
+
+
+def test_idle_connections_at_the_cap_are_dropped_at_the_deadline_and_healthz_answers() -> None:
+    srv = StatusHTTPServer("127.0.0.1", 0, lambda: {}, lambda: (True, "serving"), request_timeout_s=TIMEOUT_S,
+                           max_connections=CAP).start()  # fmt: skip
+    idle = [_connect(srv) for _ in range(3 * CAP)]  # CAP of them hold every slot and send nothing
+    try:
+        assert _healthz_when_free(srv, "the deadline to free the slots held by idle clients")["ok"]
+        for sock in idle:  # each was closed by the server: refused at once, or at its deadline
+            _closed_after(sock)  # (else recv times out after 5 s)
+    finally:
+        for sock in idle:
+            sock.close()
+        srv.stop()

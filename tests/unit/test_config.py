@@ -104,7 +104,8 @@ def test_inconsistent_values_rejected() -> None:
     ("override", "key"),
     [("service.max_abs_obs=0", "service.max_abs_obs"), ("service.max_abs_reward=-1", "service.max_abs_reward"),
      ("service.seq_window=0", "service.seq_window"), ("actors.expire_after_seconds=-1", "actors.expire_after_seconds"),
-     ("service.max_registered_actors=0", "service.max_registered_actors")],
+     ("service.max_registered_actors=0", "service.max_registered_actors"),
+     ("service.status_max_connections=0", "service.status_max_connections")],
 )  # fmt: skip
 def test_input_limits_must_be_positive(override: str, key: str) -> None:
     with pytest.raises(ConfigError, match=rf"{key} = .*: must be"):
