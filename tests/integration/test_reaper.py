@@ -1,16 +1,21 @@
-"""The driver's reaper ends what a SIGKILLed driver leaves behind, and nothing after a clean stop."""
+"""The driver's reaper ends what a SIGKILLed driver leaves behind, and nothing after a clean stop: with a
+stand-in driver, and with a real `physhsi train` and its local Ray cluster (slow)."""
 
 from __future__ import annotations
 
+import contextlib
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
+import uuid
 from pathlib import Path
 
 import pytest
-from train_support import wait_for
+from train_support import MARKER_VAR, marked_processes, wait_for
 
 from physhsi.run.reaper import _stat
 
@@ -79,6 +84,79 @@ def test_a_clean_stop_signals_nothing(tmp_path: Path) -> None:
         assert _alive(child) and _alive(grandchild)  # nobody was watching any more
     finally:
         _kill([child, grandchild, reaper])
+
+
+# What Ray leaves behind without the reaper, by cmdline: the agents are children of the raylet.
+RAY_PARTS = {
+    "raylet": b"/raylet/raylet",
+    "gcs_server": b"/gcs/gcs_server",
+    "dashboard": b"ray/dashboard/dashboard.py",
+    "dashboard agent": b"ray::DashboardAgent",
+    "runtime-env agent": b"ray::RuntimeEnvAgent",
+}
+
+
+REAP_BOUND_S = 30.0
+
+
+def _ray_parts(marker: str, root: Path) -> set[str]:
+    """Returns the names of the RAY_PARTS running with `marker` in their environment or in `root`."""
+    cmds = marked_processes(marker, root).values()
+    return {name for name, tag in RAY_PARTS.items() if any(tag in cmd for cmd in cmds)}
+
+
+def _train(root: Path, marker: str) -> subprocess.Popen[bytes]:
+    """Starts `physhsi train` on configs/smoke.yaml in `root` (its working directory, which every process
+    it starts inherits), with its own Ray temp dir, run dir and free ports."""
+    env = {
+        **os.environ,
+        MARKER_VAR: marker,
+        "RAY_TMPDIR": str(root),  # its own Ray sessions: nothing shared with another run's cluster
+        "PYTHONPATH": os.pathsep.join([str(Path.cwd()), os.environ.get("PYTHONPATH", "")]),
+        "MUJOCO_GL": os.environ.get("MUJOCO_GL", "osmesa"),
+    }
+    cmd = [sys.executable, "-m", "physhsi.cli.main", "train", "--config", str(Path.cwd() / "configs/smoke.yaml"),
+           "--run-dir", str(root / "run"), "--duration", "10m", "--progress-every", "60"]  # fmt: skip
+    with open(root / "train.log", "wb") as log:  # the child keeps its own descriptor
+        return subprocess.Popen(
+            cmd, cwd=root, env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT
+        )
+
+
+@pytest.mark.slow
+@pytest.mark.ray
+@pytest.mark.timeout(480)
+def test_sigkilled_physhsi_train_leaves_no_ray_processes() -> None:
+    """Before the reaper, Ray's dashboard and runtime-env agents outlived a `kill -9` of the driver."""
+    marker = uuid.uuid4().hex  # every process of this run, and only those, carries it
+    root = Path(tempfile.mkdtemp(prefix="rp-", dir="/tmp"))  # short: Ray's socket paths have a length limit
+    train = _train(root, marker)
+
+    def up() -> bool:
+        assert train.poll() is None, (root / "train.log").read_text(errors="replace")[-3000:]
+        return (root / "run" / "learner_address").exists() and _ray_parts(marker, root) >= {
+            "raylet", "dashboard agent", "runtime-env agent"}  # fmt: skip
+
+    try:
+        wait_for(up, 240, "physhsi train to start Ray and the learner")
+        time.sleep(5.0)  # the reaper (a look every 1 s) has seen the whole tree
+        train.kill()  # SIGKILL: nothing in the driver runs, only the reaper can clean up
+        train.wait(timeout=30)
+        # Ray 2.58's agents notice the dead raylet at once but then spend 60 s failing to tell the dead GCS
+        # (publish_error_to_driver's fixed timeout), and have been seen alive for minutes: gone within
+        # REAP_BOUND_S (< 60 s) means the reaper ended them, which takes it about poll 1 s + grace 3 s.
+        deadline = time.monotonic() + REAP_BOUND_S
+        while left := _ray_parts(marker, root):
+            assert time.monotonic() < deadline, f"still running after the driver's SIGKILL: {sorted(left)}"
+            time.sleep(0.5)
+    finally:
+        if train.poll() is None:
+            train.kill()
+            train.wait(timeout=30)
+        for pid in marked_processes(marker, root):  # whatever is left of this run (marker and dir are unique)
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+        shutil.rmtree(root, ignore_errors=True)
 
 
 @pytest.fixture(autouse=True)

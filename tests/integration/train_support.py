@@ -16,28 +16,39 @@ from physhsi.config import Config
 MARKER_VAR = "PHYSHSI_TEST_MARKER"
 
 
+def marked_processes(marker: str, cwd: Path | None = None) -> dict[int, bytes]:
+    """Returns {pid: cmdline} of the live (not zombie) processes whose environment has MARKER_VAR=`marker`
+    or, with `cwd`, whose working directory is `cwd`.
+
+    A driver started with a fresh marker (and in a fresh directory) passes both to everything it starts:
+    Ray's raylet, its agents and workers inherit them, which tells that driver's processes from any others.
+    The directory is the surer sign: a process that retitles itself (Ray's `ray::DashboardAgent`) may
+    overwrite the memory /proc/PID/environ shows.
+    """
+    tag = f"{MARKER_VAR}={marker}".encode()
+    found = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            state = (entry / "stat").read_text().rsplit(")", 1)[-1].split()[0]
+            here = cwd is not None and os.readlink(entry / "cwd") == str(cwd)
+            if state in ("Z", "X") or not (here or tag in (entry / "environ").read_bytes().split(b"\0")):
+                continue
+            found[int(entry.name)] = (entry / "cmdline").read_bytes()
+        except OSError:  # gone meanwhile, or not ours to read
+            continue
+    return found
+
+
 def rollout_actor_pids() -> list[int]:
     """Returns pids of live Ray rollout actors started by this test process's Ray cluster.
 
     Ray titles actor processes `ray::RolloutActorImpl...`; they inherit the driver's environment, so the
     marker set by `TrainThread` tells ours from any other Ray job on the machine.
     """
-    marker = f"{MARKER_VAR}={os.environ.get(MARKER_VAR, '')}".encode()
-    pids = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            cmd = (entry / "cmdline").read_bytes()
-            if not cmd.startswith(b"ray::RolloutActorImpl"):
-                continue
-            state = (entry / "stat").read_text().split(")")[-1].split()[0]
-            environ = (entry / "environ").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if state != "Z" and marker in environ:
-            pids.append(int(entry.name))
-    return pids
+    procs = marked_processes(os.environ.get(MARKER_VAR, ""))
+    return [pid for pid, cmd in procs.items() if cmd.startswith(b"ray::RolloutActorImpl")]
 
 
 def wait_for(
