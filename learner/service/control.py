@@ -17,6 +17,7 @@ from typing import Any
 
 import redis
 
+from learner.service.ids import id_problem
 from physhsi.errors import ConfigError, PhyshsiError
 
 log = logging.getLogger(__name__)
@@ -26,7 +27,11 @@ REDIS_ERRORS = (redis.ConnectionError, redis.TimeoutError)
 
 @dataclass(frozen=True)
 class ActorRecord:
-    """One registered actor. Times are Unix seconds; `restarts` counts new incarnations of the same id."""
+    """One registered actor. Times are Unix seconds; `restarts` counts new incarnations of the same id.
+
+    `next_seq` is the fragment seq the actor said (at its latest Register) it sends from: the anchor of the
+    seq window of an incarnation whose first fragment the learner has not seen yet (`ingest.SeqWindow`).
+    """
 
     actor_id: str
     host: str
@@ -36,6 +41,7 @@ class ActorRecord:
     last_seen: float
     restarts: int = 0
     policy_version: int = -1
+    next_seq: int = 0
 
 
 class TooManyActors(PhyshsiError):
@@ -85,7 +91,25 @@ class RedisControlMirror:
 
 
 def _s(value: Any) -> str:
-    return value.decode() if isinstance(value, bytes) else str(value)
+    return value.decode(errors="replace") if isinstance(value, bytes) else str(value)
+
+
+def _valid_record(key: str, rec: ActorRecord) -> bool:
+    """Returns True when a record read from Redis follows the id rules of Register (`ids.id_problem`).
+
+    Redis is not the learner's own memory: a foreign writer, an older learner or a hand edit may have put
+    a megabyte id or terminal escapes there. A bad record is dropped with a warning that shows at most 64
+    characters of the key, escaped.
+    """
+    fields = {"actor_id": rec.actor_id, "incarnation": rec.incarnation}
+    problems = [f"{name} {why}" for name, value in fields.items() if (why := id_problem(str(value)))]
+    if (why := id_problem(str(rec.host), allow_empty=True)) is not None:
+        problems.append(f"host {why}")
+    if rec.actor_id != key:
+        problems.append("actor_id differs from its hash field")
+    if problems:
+        log.warning("ignoring actor record %s in redis: %s", ascii(key[:64]), "; ".join(problems))
+    return not problems
 
 
 class ControlState:
@@ -120,9 +144,13 @@ class ControlState:
         if "desired_actors" in control:
             self.desired_actors = min(int(control["desired_actors"]), self.max_actors)
             self.paused = control.get("paused", "0") == "1"
-        self._actors = actors
+        self._actors = {key: rec for key, rec in actors.items() if _valid_record(key, rec)}
+        if len(self._actors) < len(actors):
+            self._dirty = True  # the next sync rewrites Redis without the dropped records
 
-    def register(self, actor_id: str, host: str, num_envs: int, incarnation: str) -> ActorRecord:
+    def register(
+        self, actor_id: str, host: str, num_envs: int, incarnation: str, next_seq: int = 0
+    ) -> ActorRecord:
         """Returns the new record of `actor_id`; a changed incarnation counts one restart.
 
         Raises TooManyActors when `actor_id` is new and `max_registered` ids are registered already.
@@ -136,7 +164,9 @@ class ControlState:
                     f"service.max_registered_actors={self.max_registered}"
                 )
             restarts = 0 if old is None else old.restarts + int(old.incarnation != incarnation)
-            rec = ActorRecord(actor_id, host, int(num_envs), incarnation, now, now, restarts)
+            rec = ActorRecord(
+                actor_id, host, int(num_envs), incarnation, now, now, restarts, next_seq=int(next_seq)
+            )
             self._actors[actor_id] = rec
         self._write(lambda m: m.write_actor(rec))
         return rec

@@ -24,11 +24,10 @@ from learner.service.trainer_loop import Checkpointer, Core, TrainingLoop, core_
 from learner.service.version_mark import VersionMarkSink
 from learner.service.weights import MultiSink, WeightHub, WeightSink
 from learner.service.weights_redis import RedisWeightSink, redis_client
-from learner.service.wire import SERVICE_NAME, add_learner_servicer
+from learner.service.wire import SERVICE_NAME, add_health_servicer, add_learner_servicer
 from physhsi.config import Config
 from physhsi.errors import ConfigError
 from physhsi.fragment import ValueBounds
-from protos.physhsi.v1 import health_pb2_grpc
 
 log = logging.getLogger(__name__)
 
@@ -61,6 +60,7 @@ class ServiceOptions:
     seq_window: int = 4096
     max_registered_actors: int = 1024
     expire_after: float = 60.0  # s without heartbeat/fragment before a registration is dropped; 0 = never
+    status_max_connections: int = 32  # open HTTP status connections at once (status_http.py)
 
     @classmethod
     def from_config(cls, cfg: Config, obs_dim: int, amp_dim: int, **overrides: Any) -> ServiceOptions:
@@ -89,6 +89,7 @@ class ServiceOptions:
             bounds=ValueBounds.from_service(s),
             seq_window=s.seq_window,
             max_registered_actors=s.max_registered_actors,
+            status_max_connections=s.status_max_connections,
             expire_after=cfg.actors.expire_after_seconds or 6.0 * cfg.actors.stale_after_seconds,
         )
         return replace(base, **overrides)
@@ -220,7 +221,7 @@ class LearnerService:
             maximum_concurrent_rpcs=threads + self.limits.control_workers,
         )
         add_learner_servicer(self.servicer, server, self.tracker.malformed)
-        health_pb2_grpc.add_HealthServicer_to_server(self.health, server)
+        add_health_servicer(self.health, server, self.tracker.malformed)
         host = f"[{o.bind}]" if ":" in o.bind else o.bind
         port = server.add_insecure_port(f"{host}:{o.grpc_port}")
         if port == 0:
@@ -238,6 +239,7 @@ class LearnerService:
                 self._http = StatusHTTPServer(
                     self.options.bind, self.options.status_port, self.status, self.healthy,
                     self.options.token, history=self.tracker.history, previews=self.previews,
+                    max_connections=self.options.status_max_connections,
                 ).start()  # fmt: skip
             except OSError as exc:
                 self.stop()
