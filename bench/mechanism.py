@@ -134,8 +134,9 @@ def pd_tracked_transitions(cfg: Config, task: str, n_starts: int, steps: int) ->
     core = venv.cores[0]
     rows: list[np.ndarray] = []
     for _ in range(n_starts):
-        ref, g = reference_state(library, rng, cfg)
-        end = int(fr["start"][fr["clip"][g]] + fr["length"][fr["clip"][g]])
+        ref = reference_state(library, rng, cfg)
+        g = ref.frame
+        end = int(fr["last"][g]) + 1
         core.sampler = lambda _r, ref=ref: ref
         venv.reset_env(0, use_rsi=True)
         for k in range(1, min(steps, end - g)):

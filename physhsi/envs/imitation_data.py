@@ -35,12 +35,12 @@ def _labelled_start(venv: Any, i: int, library: Any, rng: np.random.Generator, c
     """Resets env `i` of `venv` to a reference state that was not rejected; returns its global frame."""
     core = venv.cores[i]
     for _ in range(MAX_TRIES):
-        ref, g = reference_state(library, rng, cfg)
+        ref = reference_state(library, rng, cfg)
         core.sampler = lambda _rng, ref=ref: ref
         rejected = core.rejected_starts
         venv.reset_env(i, use_rsi=True)
         if core.rejected_starts == rejected:  # a rejected start became a default start: no labels
-            return g
+            return ref.frame
     raise DataError(
         f"motion.dataset {cfg.motion.dataset!r}: {MAX_TRIES} reference starts in a row penetrated "
         f"or floated on the {cfg.task.name} objects; nothing to clone (ppo.bc_starts)"
@@ -71,8 +71,7 @@ def tracking_pairs(
     def start(i: int) -> None:
         nonlocal begun
         g = _labelled_start(venv, i, library, rng, cfg)
-        clip = fr["clip"][g]
-        frame[i], end[i] = g, fr["start"][clip] + fr["length"][clip]
+        frame[i], end[i] = g, fr["last"][g] + 1
         left[i], scale[i] = steps, rng.uniform(0.0, noise)
         begun += 1
 

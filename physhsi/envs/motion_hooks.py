@@ -82,8 +82,8 @@ def demo_sampler(cfg: Config) -> Callable[[int, np.random.Generator], np.ndarray
     return lambda n, rng: library.sample_demo_observations(n, rng)
 
 
-def reference_state(library: Any, rng: np.random.Generator, cfg: Config) -> tuple[ReferenceState, int]:
-    """Returns (one RSI reference state of cfg's task, its global frame index in `library`'s arrays).
+def reference_state(library: Any, rng: np.random.Generator, cfg: Config) -> ReferenceState:
+    """Returns one RSI reference state of cfg's task (`.frame`: its global frame index in `library`'s arrays).
 
     The object is placed as in the clip when the clip has one (e.g. a seated start on the chair), with
     the anchor that re-seats it on the env's own object; for locomotion frames the env places it (1-10 m,
@@ -107,7 +107,7 @@ def reference_state(library: Any, rng: np.random.Generator, cfg: Config) -> tupl
         obj_bearing=None if has else _bearing(s.obj_pos[0] - s.root_pos[0]),
         frame=int(s.frame[0]),
     )
-    return state, int(s.frame[0])
+    return state
 
 
 def reference_tracks(cfg: Config) -> ReferenceTracks | None:
@@ -116,8 +116,7 @@ def reference_tracks(cfg: Config) -> ReferenceTracks | None:
     if cfg.task.tracking_weight <= 0 or cfg.env.rsi_prob <= 0:
         return None
     frames = task_motion_library(cfg).frames()
-    clip_last = frames["start"] + frames["length"] - 1
-    return ReferenceTracks(frames["features"], clip_last[frames["clip"]])
+    return ReferenceTracks(frames["features"], frames["last"])
 
 
 def _bearing(v: np.ndarray) -> float:
@@ -133,4 +132,4 @@ def rsi_sampler(cfg: Config) -> ResetStateSampler | None:
     if cfg.env.rsi_prob <= 0:
         return None
     library = task_motion_library(cfg)
-    return lambda rng: reference_state(library, rng, cfg)[0]
+    return lambda rng: reference_state(library, rng, cfg)

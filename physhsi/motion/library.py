@@ -183,7 +183,7 @@ class MotionLibrary:
 
     def frames(self) -> dict[str, np.ndarray]:
         """Returns the per-frame arrays of every clip at the control rate (read-only by convention):
-        per frame `features` [G, 114], `clip` [G], root and DoF states, ...; per clip `start`, `length`."""
+        per frame `features` [G, 114], `clip` [G], root and DoF states, ...; per clip `start`, `length`; per frame `last`, the global index of its clip's last frame."""
         return self._build()
 
     def _build(self) -> dict[str, np.ndarray]:
@@ -198,6 +198,7 @@ class MotionLibrary:
         lengths = np.array([len(v) for v in parts["clip"]])
         frames["start"] = np.concatenate([[0], np.cumsum(lengths)[:-1]])
         frames["length"] = lengths
+        frames["last"] = (frames["start"] + lengths - 1)[frames["clip"]]  # per frame: its clip's last frame
         weights = (
             np.array([e.weight for e in self.entries])
             * np.maximum(lengths - self.history, 1)

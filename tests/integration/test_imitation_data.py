@@ -33,9 +33,9 @@ def test_next_pose_labels_track_the_clip_better_than_holding_the_pose() -> None:
     venv = make_vec_env("sit", cfg, 1, seed=2, auto_reset=False)
     core, err_track, err_hold = venv.cores[0], [], []
     while len(err_track) < 12:
-        ref, g = reference_state(library, rng, cfg)
-        clip = fr["clip"][g]
-        if g + 6 >= fr["start"][clip] + fr["length"][clip]:
+        ref = reference_state(library, rng, cfg)
+        g = ref.frame
+        if g + 6 > fr["last"][g]:
             continue
         for labels, errs in ((pose_action(fr["dof_pos"][g + 1 : g + 6]), err_track),
                              (np.repeat(pose_action(fr["dof_pos"][g : g + 1]), 5, 0), err_hold)):  # fmt: skip
@@ -55,7 +55,8 @@ def test_locomotion_starts_put_the_object_ahead_of_the_walk() -> None:
     venv = make_vec_env("sit", cfg, 1, seed=3, auto_reset=False)
     core, cosines = venv.cores[0], []
     for _ in range(200):
-        ref, g = reference_state(library, rng, cfg)
+        ref = reference_state(library, rng, cfg)
+        g = ref.frame
         if ref.obj_bearing is None or not fr["travel"][g].any():
             continue
         core.sampler = lambda _rng, ref=ref: ref

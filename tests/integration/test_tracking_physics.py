@@ -7,7 +7,7 @@ import numpy as np
 from physhsi.config import load_config
 from physhsi.envs import make_vec_env, rsi_sampler
 from physhsi.envs.imitation_data import pose_action
-from physhsi.envs.motion_hooks import reference_tracks
+from physhsi.envs.motion_hooks import reference_tracks, task_motion_library
 
 ENVS, STEPS = 8, 6
 
@@ -16,6 +16,7 @@ def _bonus_per_step(cfg, follow_clip: bool, use_rsi: bool) -> np.ndarray:  # typ
     """Returns the mean env reward with tracking minus without, per env [ENVS], over STEPS steps."""
     tracks = reference_tracks(cfg)
     assert tracks is not None
+    dof_pos = task_motion_library(cfg).frames()["dof_pos"]
     out = []
     for tracking in (tracks, None):
         venv = make_vec_env(
@@ -32,16 +33,10 @@ def _bonus_per_step(cfg, follow_clip: bool, use_rsi: bool) -> np.ndarray:  # typ
         total = np.zeros(ENVS)
         for k in range(STEPS):
             nxt = np.minimum(np.maximum(start, 0) + k + 1, tracks.last[np.maximum(start, 0)])
-            act = pose_action(tracks_dof(cfg)[nxt]) if follow_clip else pose_action(np.zeros((ENVS, 28)))
+            act = pose_action(dof_pos[nxt]) if follow_clip else pose_action(np.zeros((ENVS, 28)))
             total += venv.step(act).reward
         out.append(total / STEPS)
     return out[0] - out[1]
-
-
-def tracks_dof(cfg) -> np.ndarray:  # type: ignore[no-untyped-def]
-    from physhsi.envs.motion_hooks import task_motion_library
-
-    return task_motion_library(cfg).frames()["dof_pos"]
 
 
 def test_following_the_clip_earns_more_tracking_reward_than_holding_still() -> None:
