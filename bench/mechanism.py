@@ -25,6 +25,7 @@ import os
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
+import mujoco
 import numpy as np
 import torch
 
@@ -109,9 +110,8 @@ def check_rsi(cfg: Config, task: str, n: int, reseat: bool = True) -> dict[str, 
         core.reset(use_rsi=True)
         rejected += core.rejected_starts - before
         pen.append(core.object_penetration())
-        hold = core.data.qpos[C.DOF_QPOS].copy()
-        for _ in range(15):  # 0.5 s holding the reference pose with the PD controller
-            core.step(hold)
+        core.data.ctrl[:] = core.data.qpos[C.DOF_QPOS]  # hold the reference pose with the PD controller
+        mujoco.mj_step(core.model, core.data, nstep=15 * core.substeps)  # 0.5 s
         speed.append(float(np.linalg.norm(core.data.qvel[0:3])))
     return {
         "anchored_starts": float(len(refs)),

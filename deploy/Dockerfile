@@ -45,14 +45,19 @@ COPY deploy/healthcheck.py /usr/local/bin/physhsi-healthcheck
 COPY . .
 
 # Unprivileged runtime user. The code stays root-owned (read-only to the services); /runs is created
-# here and owned by the user so a fresh named volume mounted there inherits that ownership.
+# here and owned by the user so a fresh named volume mounted there inherits that ownership. The env
+# kernels are compiled here, once (numba, ~15 s), into a cache the runtime user owns: numba skips a cache
+# in the read-only source tree, so without this every container start would compile again.
+ENV NUMBA_CACHE_DIR=/opt/physhsi/.numba-cache
 RUN .venv/bin/python -m compileall -q -x "(^|/)(\.venv|tests|bench)(/|$)" . \
+ && .venv/bin/python -m physhsi.envs.warmup \
  && chmod 0755 /usr/local/bin/physhsi-healthcheck \
  && groupadd --system --gid "${PHYSHSI_UID}" physhsi \
  && useradd --system --uid "${PHYSHSI_UID}" --gid physhsi --create-home --home-dir /home/physhsi \
       --shell /usr/sbin/nologin physhsi \
  && mkdir -p /runs /configs \
- && chown physhsi:physhsi /runs
+ && chown physhsi:physhsi /runs \
+ && chown -R physhsi:physhsi "${NUMBA_CACHE_DIR}"
 
 ENV PATH=/opt/physhsi/.venv/bin:${PATH} \
     HOME=/home/physhsi \

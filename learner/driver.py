@@ -299,9 +299,11 @@ def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) 
     from actors.pool import ActorPool
     from actors.ray_actor import RolloutActor
     from actors.worker import WorkerOptions
+    from physhsi.envs.warmup import warm_up
     from physhsi.run.reaper import stop_reaper
 
     _preflight(cfg, opts)
+    warm_up()  # compiles the env kernels once here, not in every actor at the same time
     if opts.learner and opts.eval_every_s:  # said once, up front
         print(REMOTE_EVAL_WARNING.format(learner=opts.learner), file=sys.stderr, flush=True)
     stop = stop or threading.Event()

@@ -30,6 +30,15 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(skip)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def compiled_env_kernels() -> None:
+    """Compiles the numba env kernels once per session (or loads them from the cache), before any test
+    times a step or starts actor processes that would each compile them."""
+    from physhsi.envs.warmup import warm_up
+
+    warm_up()
+
+
 @pytest.fixture
 def one_torch_thread() -> Iterator[None]:
     """Runs the test with one torch thread: tiny networks gain nothing from intra-op threads, and spinning

@@ -1,7 +1,7 @@
 """`RawBatch`: the simulator quantities of M environments in preallocated [M, ...] arrays.
 
-Each `EnvCore` writes its row after every step (`write_step`) and, when an episode starts or the object
-moves, its episode constants (`write_episode`). Features, rewards and terminations are then computed for
+The vector env gathers every env's row after each step in one compiled call (`batch_io.MjDataViews`), and
+each `EnvCore` writes its episode constants when an episode starts or the object moves (`write_episode`). Features, rewards and terminations are then computed for
 all M rows at once from these arrays (see `physhsi.envs.tasks`).
 """
 
@@ -14,6 +14,7 @@ import numpy as np
 
 from physhsi import geometry as geo
 from physhsi.envs import features as F
+from physhsi.envs import kernels as K
 from physhsi.humanoid import constants as C
 
 
@@ -56,8 +57,8 @@ class RawBatch:
 
     def copy_into(self, other: RawBatch) -> None:
         """Copies every array of this batch into `other` (same M) without allocating."""
-        for f in fields(self):
-            np.copyto(getattr(other, f.name), getattr(self, f.name))
+        for name in _FIELDS:
+            np.copyto(getattr(other, name), getattr(self, name))
 
     # Derived quantities, batched.
     @property
@@ -72,30 +73,37 @@ class RawBatch:
 
     def root_angvel_world(self) -> np.ndarray:
         """Returns root angular velocities [M, 3] in the world frame (rad/s)."""
-        return geo.quat_rotate(self.root_quat, self.qvel[:, 3:6])
+        out = np.empty((len(self.qpos), 3))
+        K.rotate_rows(out, self.root_quat, self.qvel[:, 3:6])
+        return out
 
     def obj_velocities_world(self) -> tuple[np.ndarray, np.ndarray]:
         """Returns the object's (linear [M,3] m/s, angular [M,3] rad/s) world velocities."""
-        return self.obj_qvel[:, 0:3], geo.quat_rotate(self.obj_quat, self.obj_qvel[:, 3:6])
+        ang = np.empty((len(self.obj_quat), 3))
+        K.rotate_rows(ang, self.obj_quat, self.obj_qvel[:, 3:6])
+        return self.obj_qvel[:, 0:3], ang
 
     def corners(self) -> np.ndarray:
         """Returns the world corners [M, 8, 3] of the object's bounding box."""
-        return F.box_corners(self.obj_pos, self.obj_quat, self.bbox_lo, self.bbox_hi)
+        out = np.empty((len(self.obj_pos), 8, 3))
+        K.box_corners(out, self.obj_pos, self.obj_quat, self.bbox_lo, self.bbox_hi)
+        return out
 
     def box_center(self) -> np.ndarray:
         """Returns the world centre [M, 3] of the object's bounding box."""
-        return self.obj_pos + geo.quat_rotate(self.obj_quat, 0.5 * (self.bbox_lo + self.bbox_hi))
+        out = np.empty((len(self.obj_pos), 3))
+        K.box_center(out, self.obj_pos, self.obj_quat, self.bbox_lo, self.bbox_hi)
+        return out
 
     def state(self) -> np.ndarray:
         """Returns the 114-D state features float32 [M, 114] (physhsi.envs.features)."""
-        return F.state_features(
-            self.root_pos,
-            self.root_quat,
-            self.qvel[:, 0:3],
-            self.root_angvel_world(),
-            self.qpos[:, C.DOF_QPOS],
-            self.qvel[:, C.DOF_QVEL],
-            self.body_pos[:, list(C.KEY_BODY_IDS)],
-            self.obj_pos,
-            self.obj_quat,
-        )
+        out = np.empty((len(self.qpos), F.STATE_DIM), np.float32)
+        self.state_into(out)
+        return out
+
+    def state_into(self, out: np.ndarray) -> None:
+        """Writes the 114-D state features of every row into out[:, :114] (out [M, >=114], float32)."""
+        K.raw_state(out, self.qpos, self.qvel, self.body_pos, self.obj_pos, self.obj_quat)
+
+
+_FIELDS = tuple(f.name for f in fields(RawBatch))

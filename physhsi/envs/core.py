@@ -104,22 +104,18 @@ class EnvCore:
         reset_state_sampler: ResetStateSampler | None = None,
     ) -> None:
         self.task, self.templates, self.cfg = task, list(templates), cfg
-        self.perturb = perturb or P.PerturbConfig()
+        self.perturb_cfg = perturb or P.PerturbConfig()
         self.sampler = reset_state_sampler
         self.rng = np.random.default_rng(seed)
         self.substeps = cfg.substeps
         self.max_steps = episode_steps(task, cfg)
         self._slots: dict[int, _Slot] = {}
         self.slot: _Slot | None = None
-        self.elapsed = 0
-        self.diverged = False
-        self._expected_time = 0.0
         self.obj_targets_local = np.zeros((2, 3))
         self.targets_world = np.zeros((2, 3))
         self.bbox = (np.zeros(3), np.zeros(3))
         self.amp_history: np.ndarray | None = None
-        self.schedule = P.draw_schedule(self.perturb, self.max_steps, self.rng)
-        self.object_moved = False
+        self.schedule = P.draw_schedule(self.perturb_cfg, self.max_steps, self.rng)
         self.rejected_starts = 0  # reference starts that penetrated the object even when lifted
         self.ref_frame = -1  # library frame the episode started from (-1 = default start)
 
@@ -194,9 +190,7 @@ class EnvCore:
         self._update_targets()
         if slot.template.num_projectiles:
             P.park_projectiles(slot.model, slot.data, slot.template.layout)
-        self.schedule = P.draw_schedule(self.perturb, self.max_steps, rng)
-        self.elapsed = 0
-        self.diverged = False
+        self.schedule = P.draw_schedule(self.perturb_cfg, self.max_steps, rng)
         mujoco.mj_forward(slot.model, slot.data)
 
     def _set_character(self, ref: ReferenceState | None) -> None:
@@ -293,49 +287,22 @@ class EnvCore:
             slot.data.mocap_pos[mocap] = self.targets_world[k] if used else [0.0, 0.0, -5.0]
 
     # -- step -------------------------------------------------------------------------------------------
-    def step(self, ctrl: np.ndarray) -> None:
-        """Applies PD targets `ctrl` [28] (rad) for one control step (cfg.substeps physics steps)."""
-        self.pre_step(ctrl)
-        self.physics()
-        self.post_step()
-
-    def pre_step(self, ctrl: np.ndarray) -> None:
-        """The Python part before the physics: perturbations, PD targets `ctrl` [28] (rad)."""
-        slot = self.slot
-        assert slot is not None, "reset() first"
-        self.elapsed += 1
-        self._perturb()
-        slot.data.ctrl[:] = ctrl
-        self._expected_time = slot.data.time + (self.substeps - 0.5) * slot.model.opt.timestep
-
-    def physics(self) -> None:
-        """The substeps and the body poses; MuJoCo calls only (they release the GIL: threads may run
-        several envs' `physics` at once)."""
-        slot = self.slot
-        assert slot is not None
-        mujoco.mj_step(slot.model, slot.data, nstep=self.substeps)
-        # mj_step leaves body poses one substep stale; features need poses consistent with qpos.
-        mujoco.mj_kinematics(slot.model, slot.data)
-
-    def post_step(self) -> None:
-        """Flags divergence after `physics`."""
-        data = self.slot.data  # type: ignore[union-attr]
-        # MuJoCo resets the state (time to 0) when positions, velocities or accelerations blow up; that
-        # transition is garbage, so the episode ends as a failure rather than continuing from a teleported
-        # pose. One float comparison (0.4 us): reading the warning counters cost 33 us, a third of the physics.
-        self.diverged = data.time < self._expected_time or not np.isfinite(data.qpos).all()
-
-    def _perturb(self) -> None:
+    # The vector env steps every core's MjData itself (batched control writes and gathers, `batch_io`);
+    # a core only runs its scheduled perturbations.
+    def perturb(self, elapsed: int) -> bool:
+        """Launches the projectiles due at control step `elapsed` and moves the object when scheduled;
+        returns True when the object moved (its episode constants changed)."""
         sch, slot = self.schedule, self.slot
         assert slot is not None
-        self.object_moved = False
-        while sch.next_launch < len(sch.launch_steps) and sch.launch_steps[sch.next_launch] <= self.elapsed:
+        while sch.next_launch < len(sch.launch_steps) and sch.launch_steps[sch.next_launch] <= elapsed:
             P.launch_projectile(
-                slot.model, slot.data, slot.template.layout, sch.next_launch, self.perturb, self.rng
+                slot.model, slot.data, slot.template.layout, sch.next_launch, self.perturb_cfg, self.rng
             )
             sch.next_launch += 1
-        if sch.move_step == self.elapsed:
+        if sch.move_step == elapsed:
             self._move_object()
+            return True
+        return False
 
     def _move_object(self) -> None:
         """Teleports the object (and the carry target with it) by a random offset and yaw."""
@@ -343,29 +310,14 @@ class EnvCore:
         assert slot is not None
         lay = slot.template.layout
         old = self.data.xpos[lay.object_body].copy()
-        self._place_object_randomly(center=old, dist=self.perturb.move_object_distance)
+        self._place_object_randomly(center=old, dist=self.perturb_cfg.move_object_distance)
         if self.task.free_object:
             self.targets_world[0, :2] += self.data.qpos[lay.object_qpos : lay.object_qpos + 2] - old[:2]
         self._update_targets()
         mujoco.mj_forward(slot.model, self.data)
-        self.object_moved = True
 
     # -- batch I/O --------------------------------------------------------------------------------------
-    def write_step(self, raw: RawBatch, i: int) -> None:
-        """Writes this env's current simulator state into row `i` of `raw`."""
-        d, lay = self.data, self.slot.template.layout  # type: ignore[union-attr]
-        raw.qpos[i] = d.qpos[: C.HUMANOID_NQ]
-        raw.qvel[i] = d.qvel[: C.HUMANOID_NV]
-        raw.body_pos[i] = d.xpos[1 : 1 + C.NUM_BODIES]
-        raw.obj_pos[i] = d.xpos[lay.object_body]
-        raw.obj_quat[i] = d.xquat[lay.object_body]
-        if lay.object_dof >= 0:
-            raw.obj_qvel[i] = d.qvel[lay.object_dof : lay.object_dof + 6]
-        raw.elapsed[i] = self.elapsed
-
     def write_episode(self, raw: RawBatch, i: int) -> None:
         """Writes this episode's constants (targets, bbox) into row `i` of `raw`."""
         raw.targets[i] = self.targets_world
         raw.bbox_lo[i], raw.bbox_hi[i] = self.bbox
-        if self.slot is not None and self.slot.template.layout.object_dof < 0:
-            raw.obj_qvel[i] = 0.0

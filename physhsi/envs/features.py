@@ -1,4 +1,5 @@
-"""THE state feature function s_t (114-D) and the per-task goal features g_t. Pure numpy, batched over N.
+"""THE state feature function s_t (114-D) and the per-task goal features g_t. Pure, batched over N
+(the arithmetic is compiled row loops in `physhsi.envs.kernels`; these functions validate and call them).
 
 State s_t (paper section 4; AMP 105-D humanoid observation + object pose), float32 [N, 114]:
 
@@ -38,9 +39,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from physhsi import geometry as geo
+from physhsi.envs import kernels as K
 from physhsi.errors import DataError
-from physhsi.humanoid import constants as C
 
 ROOT_HEIGHT = slice(0, 1)
 ROOT_ROT = slice(1, 7)
@@ -70,53 +70,31 @@ CARRY_BOX_ANGVEL = slice(30, 33)
 # and must stay inside the learner's wire limits (service.max_abs_obs, 1e4).
 FEATURE_LIMIT = 1000.0
 
-_CORNER_BITS = np.array([[(k >> d) & 1 for d in range(3)] for k in range(8)], dtype=np.float64)  # [8,3]
-
-
-_SPHERE_DOFS = np.array(
-    [np.arange(C.JOINTS[j].dofs.start, C.JOINTS[j].dofs.stop) for j in C.SPHERE_JOINTS]
-)  # [8,3]
-_HINGE_DOFS = np.array([C.JOINTS[j].dofs.start for j in C.HINGE_JOINTS])  # [4]
-# Column of each joint's first feature inside the 52-D block, in JOINTS order.
-_JOINT_COLS = np.cumsum([0] + [6 if j.kind == "sphere" else 1 for j in C.JOINTS])[:-1]
-_SPHERE_COLS = (_JOINT_COLS[list(C.SPHERE_JOINTS)][:, None] + np.arange(6)).ravel()  # [48]
-_HINGE_COLS = _JOINT_COLS[list(C.HINGE_JOINTS)]  # [4]
-
-
-def euler_xyz_tan_norm(angles: np.ndarray) -> np.ndarray:
-    """Returns tan-norm [..., 6] of Rx(a) Ry(b) Rz(c) for angles [..., 3] (= tan_norm(euler_xyz_to_quat))."""
-    sa, sb, sc = np.sin(angles[..., 0]), np.sin(angles[..., 1]), np.sin(angles[..., 2])
-    ca, cb, cc = np.cos(angles[..., 0]), np.cos(angles[..., 1]), np.cos(angles[..., 2])
-    out = np.empty((*angles.shape[:-1], 6))
-    # Closed form of the first and third columns of Rx @ Ry @ Rz (cheaper than building quaternions).
-    out[..., 0] = cb * cc
-    out[..., 1] = ca * sc + sa * sb * cc
-    out[..., 2] = sa * sc - ca * sb * cc
-    out[..., 3] = sb
-    out[..., 4] = -sa * cb
-    out[..., 5] = ca * cb
-    return out
-
 
 def joint_rotation_features(dof_pos: np.ndarray) -> np.ndarray:
-    """Returns the 52-D local joint encoding [N, 52] of hinge angles dof_pos [N, 28] (rad)."""
-    n = dof_pos.shape[0]
-    out = np.empty((n, 52))
-    out[:, _SPHERE_COLS] = euler_xyz_tan_norm(dof_pos[:, _SPHERE_DOFS]).reshape(n, 48)
-    out[:, _HINGE_COLS] = dof_pos[:, _HINGE_DOFS]
+    """Returns the 52-D local joint encoding [N, 52] of hinge angles dof_pos [N, 28] (rad): per sphere
+    joint the tan-norm of Rx @ Ry @ Rz of its three angles (6), per hinge the angle (1), in JOINTS order."""
+    d = np.asarray(dof_pos, dtype=np.float64)
+    out = np.empty((d.shape[0], 52))
+    K.joint_features(out, d)
     return out
 
 
 def to_heading_frame(root_pos: np.ndarray, root_quat: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Returns world points [N, K, 3] expressed relative to the root in its heading frame [N, K, 3] (m)."""
-    c, s = geo.heading_cos_sin(root_quat)
-    return geo.rotate_into_heading(c[:, None], s[:, None], points - root_pos[:, None, :])
+    pts = np.asarray(points, dtype=np.float64)
+    out = np.empty((pts.shape[0], 3 * pts.shape[1]))
+    K.heading_points(out, 0, np.asarray(root_pos, np.float64), np.asarray(root_quat, np.float64), pts)
+    return out.reshape(pts.shape)
 
 
 def box_corners(center: np.ndarray, quat: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Returns world corners [N, 8, 3] of boxes [lo, hi] [N, 3] given in the frame (center [N,3], quat [N,4])."""
-    local = lo[:, None, :] + _CORNER_BITS[None] * (hi - lo)[:, None, :]
-    return center[:, None, :] + geo.quat_rotate(quat[:, None, :], local)
+    """Returns world corners [N, 8, 3] of boxes [lo, hi] [N, 3] given in the frame (center [N,3], quat [N,4]);
+    corner k takes hi[d] where bit d of k is set."""
+    c, q, lo, hi = (np.asarray(a, dtype=np.float64) for a in (center, quat, lo, hi))
+    out = np.empty((c.shape[0], 8, 3))
+    K.box_corners(out, c, q, lo, hi)
+    return out
 
 
 def _batch(name: str, arr: np.ndarray, tail: tuple[int, ...], n: int | None) -> np.ndarray:
@@ -142,35 +120,24 @@ def state_features(
 
     Inputs (world frame, m, rad, s): root_pos [N,3], root_quat [N,4] wxyz, root_linvel [N,3],
     root_angvel [N,3], dof_pos [N,28], dof_vel [N,28], key_pos [N,4,3] (KEY_BODIES order),
-    obj_pos [N,3], obj_quat [N,4].
+    obj_pos [N,3], obj_quat [N,4]. Everything is seen from the heading frame: one 2-D rotation by -yaw.
     """
     root_pos = _batch("root_pos", root_pos, (3,), None)
     n = root_pos.shape[0]
-    root_quat = _batch("root_quat", root_quat, (4,), n)
-    lin, ang = _batch("root_linvel", root_linvel, (3,), n), _batch("root_angvel", root_angvel, (3,), n)
-    dof_pos, dof_vel = _batch("dof_pos", dof_pos, (28,), n), _batch("dof_vel", dof_vel, (28,), n)
-    key_pos = _batch("key_pos", key_pos, (4, 3), n)
-    obj_pos, obj_quat = _batch("obj_pos", obj_pos, (3,), n), _batch("obj_quat", obj_quat, (4,), n)
-    # Everything is seen from the heading frame: one 2-D rotation by -yaw (cheaper than quaternions).
-    c, s = geo.heading_cos_sin(root_quat)
-    cn, sn = c[:, None], s[:, None]
+    arrays = [
+        root_pos,
+        _batch("root_quat", root_quat, (4,), n),
+        _batch("root_linvel", root_linvel, (3,), n),
+        _batch("root_angvel", root_angvel, (3,), n),
+        _batch("dof_pos", dof_pos, (28,), n),
+        _batch("dof_vel", dof_vel, (28,), n),
+        _batch("key_pos", key_pos, (4, 3), n),
+        _batch("obj_pos", obj_pos, (3,), n),
+        _batch("obj_quat", obj_quat, (4,), n),
+    ]
     out = np.empty((n, STATE_DIM), dtype=np.float32)
-    out[:, ROOT_HEIGHT] = root_pos[:, 2:3]
-    out[:, ROOT_ROT] = _tan_norm_in_heading(c, s, root_quat)
-    out[:, ROOT_LINVEL] = geo.rotate_into_heading(c, s, lin)
-    out[:, ROOT_ANGVEL] = geo.rotate_into_heading(c, s, ang)
-    out[:, JOINT_ROT] = joint_rotation_features(dof_pos)
-    out[:, DOF_VEL] = dof_vel
-    out[:, KEY_POS] = geo.rotate_into_heading(cn, sn, key_pos - root_pos[:, None, :]).reshape(n, 12)
-    out[:, OBJ_POS] = geo.rotate_into_heading(c, s, obj_pos - root_pos)
-    out[:, OBJ_ROT] = _tan_norm_in_heading(c, s, obj_quat)
+    K.state_features(out, *arrays)
     return out
-
-
-def _tan_norm_in_heading(c: np.ndarray, s: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Returns tan_norm(heading_inv ⊗ q) [N, 6]: q's x and z axes [N, 3] each, in the heading frame."""
-    tn = geo.tan_norm(q).reshape(-1, 2, 3)
-    return geo.rotate_into_heading(c[:, None], s[:, None], tn).reshape(-1, 6)
 
 
 def amp_observation(history: np.ndarray) -> np.ndarray:
@@ -181,20 +148,42 @@ def amp_observation(history: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.transpose(h, (1, 0, 2)).reshape(h.shape[1], -1))
 
 
+def _goal_out(n: int, dim: int, out: np.ndarray | None) -> np.ndarray:
+    return np.empty((n, dim), dtype=np.float32) if out is None else out
+
+
 def sit_goal(
-    root_pos: np.ndarray, root_quat: np.ndarray, target: np.ndarray, corners: np.ndarray
+    root_pos: np.ndarray,
+    root_quat: np.ndarray,
+    target: np.ndarray,
+    corners: np.ndarray,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Returns sit goal features float32 [N, 27] from the world sit target [N,3] and bbox corners [N,8,3]."""
-    pts = np.concatenate([target[:, None], corners], axis=1)
-    return to_heading_frame(root_pos, root_quat, pts).reshape(len(root_pos), -1).astype(np.float32)
+    """Returns sit goal features float32 [N, 27] from the world sit target [N,3] and bbox corners [N,8,3]
+    (written into `out` [N, 27] when given)."""
+    rp, rq = np.asarray(root_pos, np.float64), np.asarray(root_quat, np.float64)
+    out = _goal_out(len(rp), GOAL_DIMS["sit"], out)
+    K.heading_points(out, SIT_TARGET.start, rp, rq, np.asarray(target, np.float64)[:, None])
+    K.heading_points(out, SIT_CORNERS.start, rp, rq, np.asarray(corners, np.float64))
+    return out
 
 
 def lie_goal(
-    root_pos: np.ndarray, root_quat: np.ndarray, hip: np.ndarray, head: np.ndarray, corners: np.ndarray
+    root_pos: np.ndarray,
+    root_quat: np.ndarray,
+    hip: np.ndarray,
+    head: np.ndarray,
+    corners: np.ndarray,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Returns lie goal features float32 [N, 30] from world hip/head targets [N,3] and corners [N,8,3]."""
-    pts = np.concatenate([hip[:, None], head[:, None], corners], axis=1)
-    return to_heading_frame(root_pos, root_quat, pts).reshape(len(root_pos), -1).astype(np.float32)
+    """Returns lie goal features float32 [N, 30] from world hip/head targets [N,3] and corners [N,8,3]
+    (written into `out` [N, 30] when given)."""
+    rp, rq = np.asarray(root_pos, np.float64), np.asarray(root_quat, np.float64)
+    out = _goal_out(len(rp), GOAL_DIMS["lie"], out)
+    K.heading_points(out, LIE_HIP_TARGET.start, rp, rq, np.asarray(hip, np.float64)[:, None])
+    K.heading_points(out, LIE_HEAD_TARGET.start, rp, rq, np.asarray(head, np.float64)[:, None])
+    K.heading_points(out, LIE_CORNERS.start, rp, rq, np.asarray(corners, np.float64))
+    return out
 
 
 def carry_goal(
@@ -204,12 +193,14 @@ def carry_goal(
     corners: np.ndarray,
     box_linvel: np.ndarray,
     box_angvel: np.ndarray,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Returns carry goal features float32 [N, 33]: box target, box corners, box velocities (world in)."""
-    n = len(root_pos)
-    pts = to_heading_frame(root_pos, root_quat, np.concatenate([target[:, None], corners], axis=1))
-    c, s = geo.heading_cos_sin(root_quat)
-    vel = np.concatenate(
-        [geo.rotate_into_heading(c, s, box_linvel), geo.rotate_into_heading(c, s, box_angvel)], axis=1
-    )
-    return np.concatenate([pts.reshape(n, -1), vel], axis=1).astype(np.float32)
+    """Returns carry goal features float32 [N, 33]: box target, box corners, box velocities (world in;
+    written into `out` [N, 33] when given)."""
+    rp, rq = np.asarray(root_pos, np.float64), np.asarray(root_quat, np.float64)
+    out = _goal_out(len(rp), GOAL_DIMS["carry"], out)
+    K.heading_points(out, CARRY_TARGET.start, rp, rq, np.asarray(target, np.float64)[:, None])
+    K.heading_points(out, CARRY_CORNERS.start, rp, rq, np.asarray(corners, np.float64))
+    K.heading_vectors(out, CARRY_BOX_LINVEL.start, rq, np.asarray(box_linvel, np.float64))
+    K.heading_vectors(out, CARRY_BOX_ANGVEL.start, rq, np.asarray(box_angvel, np.float64))
+    return out

@@ -1,4 +1,5 @@
-"""Task rewards r_G and success tests for sit, lie and carry. Pure batched numpy: inputs [N, ...] -> [N].
+"""Task rewards r_G and success tests for sit, lie and carry. Pure batched functions: inputs [N, ...] -> [N],
+compiled row loops (see `physhsi.envs.kernels`; each public function validates and calls one).
 
 All positions are world frame (m); velocities are finite differences of positions over the control step
 `dt` (s), as InterScene/TokenHSI do. Every reward lies in [0, 1]. Notation: p = root (pelvis) position,
@@ -10,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from physhsi import geometry as geo
+from physhsi.envs.kernels import jit
 
 FAR_RADIUS_SQ = 0.5  # m^2: inside this squared horizontal distance the walking term is saturated
 HANDHELD_RADIUS = 0.7  # m: hands only count while the box is this close (horizontally) to the root
@@ -20,18 +21,162 @@ PUTDOWN_XY = 0.1  # m
 PUTDOWN_Z = 0.02  # m
 
 
-def _unit_xy(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Returns (unit horizontal direction [N,2], horizontal length [N]) of vectors [N,3]."""
-    xy = v[:, :2]
-    n = np.linalg.norm(xy, axis=1)
-    return xy / np.maximum(n, 1e-9)[:, None], n
+@jit
+def _unit_xy(dx: float, dy: float) -> tuple[float, float, float]:
+    """Returns (unit horizontal direction x, y, horizontal length) of the vector (dx, dy)."""
+    n = np.sqrt(dx * dx + dy * dy)
+    m = max(n, 1e-9)
+    return dx / m, dy / m, n
 
 
-def _speed_term(d: np.ndarray, vel_xy: np.ndarray, target_speed: float, k: float) -> np.ndarray:
-    """Returns exp(-k * max(v* - d·v, 0)^2), zeroed when not moving towards the goal (d·v <= 0)."""
-    along = np.sum(d * vel_xy, axis=1)
-    term = np.exp(-k * np.maximum(target_speed - along, 0.0) ** 2)
-    return np.where(along > 0.0, term, 0.0)
+@jit
+def _speed_term(dx: float, dy: float, vx: float, vy: float, target_speed: float, k: float) -> float:
+    """Returns exp(-k * max(v* - d·v, 0)^2), 0 when not moving towards the goal (d·v <= 0)."""
+    along = dx * vx + dy * vy
+    if not along > 0.0:
+        return 0.0
+    gap = max(target_speed - along, 0.0)
+    return np.exp(-k * gap * gap)
+
+
+@jit
+def _sq_dist(a: np.ndarray, b: np.ndarray) -> float:
+    return (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2
+
+
+@jit
+def _far(
+    rp: np.ndarray, prp: np.ndarray, rq: np.ndarray, goal: np.ndarray, dt: float, v: float, w: float
+) -> float:
+    """One row of `far_reward` (root pos rp [3], previous prp [3], root quat rq [4], goal [3])."""
+    dx, dy, dist = _unit_xy(goal[0] - rp[0], goal[1] - rp[1])
+    if dist * dist < FAR_RADIUS_SQ:
+        return 1.0
+    vx, vy = (rp[0] - prp[0]) / dt, (rp[1] - prp[1]) / dt
+    qw, qx, qy, qz = rq[0], rq[1], rq[2], rq[3]
+    fx, fy = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy + qw * qz)  # heading x axis, horizontal
+    fn = max(np.sqrt(fx * fx + fy * fy), 1e-9)
+    far = (
+        0.5 * np.exp(-0.5 * dist * dist)
+        + 0.4 * _speed_term(dx, dy, vx, vy, v, 2.0)
+        + 0.1 * max((fx * dx + fy * dy) / fn, 0.0)
+    )
+    if w > 0.0:
+        progress = min(max((dx * vx + dy * vy) / v, 0.0), 1.0)
+        far = (far + w * progress) / (1.0 + w)
+    return far
+
+
+@jit
+def _far_rows(
+    out: np.ndarray,
+    rp: np.ndarray,
+    prp: np.ndarray,
+    rq: np.ndarray,
+    goal: np.ndarray,
+    dt: float,
+    v: float,
+    w: float,
+) -> None:
+    for i in range(out.shape[0]):
+        out[i] = _far(rp[i], prp[i], rq[i], goal[i], dt, v, w)
+
+
+@jit
+def _sit_rows(
+    out: np.ndarray,
+    rp: np.ndarray,
+    prp: np.ndarray,
+    rq: np.ndarray,
+    obj: np.ndarray,
+    target: np.ndarray,
+    dt: float,
+    v: float,
+    w: float,
+) -> None:
+    for i in range(out.shape[0]):
+        near = np.exp(-10.0 * _sq_dist(target[i], rp[i]))
+        out[i] = 0.7 * near + 0.3 * _far(rp[i], prp[i], rq[i], obj[i], dt, v, w)
+
+
+@jit
+def _lie_rows(
+    out: np.ndarray,
+    rp: np.ndarray,
+    prp: np.ndarray,
+    rq: np.ndarray,
+    head: np.ndarray,
+    obj: np.ndarray,
+    hip_t: np.ndarray,
+    head_t: np.ndarray,
+    dt: float,
+    v: float,
+    w: float,
+) -> None:
+    for i in range(out.shape[0]):
+        far = _far(rp[i], prp[i], rq[i], obj[i], dt, v, w)
+        hip = np.exp(-10.0 * _sq_dist(hip_t[i], rp[i]))
+        head_term = np.exp(-10.0 * _sq_dist(head_t[i], head[i]))
+        out[i] = 0.3 * far + 0.4 * hip + 0.3 * hip * head_term
+
+
+@jit
+def _carry_row(
+    rp: np.ndarray,
+    prp: np.ndarray,
+    hands: np.ndarray,
+    box: np.ndarray,
+    prev_box: np.ndarray,
+    rest_z: float,
+    target: np.ndarray,
+    dt: float,
+    v: float,
+) -> float:
+    """One row of `carry_reward` (hands [2, 3]); see its docstring."""
+    bx, by, dist_box = _unit_xy(box[0] - rp[0], box[1] - rp[1])
+    tx, ty, dist_tar = _unit_xy(target[0] - box[0], target[1] - box[1])
+    if dist_box < 0.5 or dist_tar < CARRY_NEAR:
+        walk = 1.0
+    else:
+        walk = _speed_term(bx, by, (rp[0] - prp[0]) / dt, (rp[1] - prp[1]) / dt, v, 5.0)
+    handheld = 0.0
+    if not dist_box > HANDHELD_RADIUS:
+        hx, hy, hz = (
+            0.5 * (hands[0, 0] + hands[1, 0]),
+            0.5 * (hands[0, 1] + hands[1, 1]),
+            0.5 * (hands[0, 2] + hands[1, 2]),
+        )
+        handheld = np.exp(-5.0 * ((hx - box[0]) ** 2 + (hy - box[1]) ** 2 + (hz - box[2]) ** 2))
+    carry_vel = 0.0
+    if box[2] > rest_z + LIFT_MARGIN:
+        vx, vy = (box[0] - prev_box[0]) / dt, (box[1] - prev_box[1]) / dt
+        carry_vel = _speed_term(tx, ty, vx, vy, v, 5.0)
+    if dist_tar < CARRY_NEAR:
+        carry_vel = 1.0
+    carry_pos = np.exp(-10.0 * _sq_dist(target, box))
+    putdown = 1.0 if abs(box[2] - target[2]) <= PUTDOWN_Z and dist_tar <= PUTDOWN_XY else 0.0
+    return 0.2 * (walk + handheld + carry_vel + carry_pos + putdown)
+
+
+@jit
+def _carry_rows(
+    out: np.ndarray,
+    rp: np.ndarray,
+    prp: np.ndarray,
+    hands: np.ndarray,
+    box: np.ndarray,
+    prev_box: np.ndarray,
+    rest_z: np.ndarray,
+    target: np.ndarray,
+    dt: float,
+    v: float,
+) -> None:
+    for i in range(out.shape[0]):
+        out[i] = _carry_row(rp[i], prp[i], hands[i], box[i], prev_box[i], rest_z[i], target[i], dt, v)
+
+
+def _f64(*arrays: np.ndarray) -> list[np.ndarray]:
+    return [np.asarray(a, dtype=np.float64) for a in arrays]
 
 
 def far_reward(
@@ -49,19 +194,10 @@ def far_reward(
     and far = 1 once |Δxy|^2 < 0.5 (InterScene sit, ASE location reward). With `progress_weight` w > 0,
     far = (far + w clip(d·ṗ / v*, 0, 1)) / (1 + w) outside that radius (still 1 inside it).
     """
-    d, dist = _unit_xy(goal - root_pos)
-    vel = (root_pos - prev_root_pos)[:, :2] / dt
-    facing = geo.quat_rotate(root_quat, np.array([1.0, 0.0, 0.0]))[:, :2]
-    facing = facing / np.maximum(np.linalg.norm(facing, axis=1, keepdims=True), 1e-9)
-    far = (
-        0.5 * np.exp(-0.5 * dist**2)
-        + 0.4 * _speed_term(d, vel, target_speed, 2.0)
-        + 0.1 * np.maximum(np.sum(facing * d, axis=1), 0.0)
-    )
-    if progress_weight > 0.0:
-        progress = np.clip(np.sum(d * vel, axis=1) / target_speed, 0.0, 1.0)
-        far = (far + progress_weight * progress) / (1.0 + progress_weight)
-    return np.where(dist**2 < FAR_RADIUS_SQ, 1.0, far)
+    rp, prp, rq, goal = _f64(root_pos, prev_root_pos, root_quat, goal)
+    out = np.empty(len(rp))
+    _far_rows(out, rp, prp, rq, goal, float(dt), float(target_speed), float(progress_weight))
+    return out
 
 
 def sit_reward(
@@ -80,9 +216,10 @@ def sit_reward(
     near = exp(-10 |x_sit - p|^2) (3-D, the hip reaching the sit target); far = `far_reward` towards the
     object origin `obj_pos`.
     """
-    near = np.exp(-10.0 * np.sum((sit_target - root_pos) ** 2, axis=1))
-    far = far_reward(root_pos, prev_root_pos, root_quat, obj_pos, dt, target_speed, progress_weight)
-    return 0.7 * near + 0.3 * far
+    rp, prp, rq, obj, target = _f64(root_pos, prev_root_pos, root_quat, obj_pos, sit_target)
+    out = np.empty(len(rp))
+    _sit_rows(out, rp, prp, rq, obj, target, float(dt), float(target_speed), float(progress_weight))
+    return out
 
 
 def lie_reward(
@@ -104,10 +241,10 @@ def lie_reward(
     lie stage: head = exp(-10 |x_head* - x_head|^2), gated by `hip` so the head only pays once the
     pelvis is on its target (the character sits first, then lies back).
     """
-    far = far_reward(root_pos, prev_root_pos, root_quat, obj_pos, dt, target_speed, progress_weight)
-    hip = np.exp(-10.0 * np.sum((hip_target - root_pos) ** 2, axis=1))
-    head = np.exp(-10.0 * np.sum((head_target - head_pos) ** 2, axis=1))
-    return 0.3 * far + 0.4 * hip + 0.3 * hip * head
+    arrays = _f64(root_pos, prev_root_pos, root_quat, head_pos, obj_pos, hip_target, head_target)
+    out = np.empty(len(arrays[0]))
+    _lie_rows(out, *arrays, float(dt), float(target_speed), float(progress_weight))
+    return out
 
 
 def carry_reward(
@@ -134,26 +271,25 @@ def carry_reward(
     `hand_pos` is [N, 2, 3]; `box_rest_z` [N] is the box centre height when resting on the floor.
     (TokenHSI carry, section 3.3 of the method notes.)
     """
-    d_box, dist_box = _unit_xy(box_pos - root_pos)
-    root_vel = (root_pos - prev_root_pos)[:, :2] / dt
-    d_tar, dist_tar = _unit_xy(target - box_pos)
-    walk_done = (dist_box < 0.5) | (dist_tar < CARRY_NEAR)
-    walk = np.where(walk_done, 1.0, _speed_term(d_box, root_vel, target_speed, 5.0))
-    hands = hand_pos.mean(axis=1)
-    handheld = np.exp(-5.0 * np.sum((hands - box_pos) ** 2, axis=1))
-    handheld = np.where(dist_box > HANDHELD_RADIUS, 0.0, handheld)
-    box_vel = (box_pos - prev_box_pos)[:, :2] / dt
-    lifted = box_pos[:, 2] > box_rest_z + LIFT_MARGIN
-    carry_vel = np.where(lifted, _speed_term(d_tar, box_vel, target_speed, 5.0), 0.0)
-    carry_vel = np.where(dist_tar < CARRY_NEAR, 1.0, carry_vel)
-    carry_pos = np.exp(-10.0 * np.sum((target - box_pos) ** 2, axis=1))
-    putdown = ((np.abs(box_pos[:, 2] - target[:, 2]) <= PUTDOWN_Z) & (dist_tar <= PUTDOWN_XY)).astype(float)
-    return 0.2 * (walk + handheld + carry_vel + carry_pos + putdown)
+    arrays = _f64(root_pos, prev_root_pos, hand_pos, box_pos, prev_box_pos, box_rest_z, target)
+    out = np.empty(len(arrays[0]))
+    _carry_rows(out, *arrays, float(dt), float(target_speed))
+    return out
+
+
+@jit
+def _within(a: np.ndarray, b: np.ndarray, threshold: float) -> np.ndarray:
+    """Returns bool [N]: |a - b| (3-D, rows of [N, 3]) < threshold."""
+    out = np.empty(a.shape[0], np.bool_)
+    for i in range(a.shape[0]):
+        out[i] = np.sqrt(_sq_dist(a[i], b[i])) < threshold
+    return out
 
 
 def sit_success(root_pos: np.ndarray, sit_target: np.ndarray, threshold: float = 0.2) -> np.ndarray:
     """Returns bool [N]: the hip (root) is within `threshold` m (3-D) of the sit target."""
-    return np.linalg.norm(sit_target - root_pos, axis=1) < threshold
+    rp, target = _f64(root_pos, sit_target)
+    return _within(rp, target, float(threshold))
 
 
 def lie_success(
@@ -164,10 +300,11 @@ def lie_success(
     threshold: float = 0.3,
 ) -> np.ndarray:
     """Returns bool [N]: hip and head are both within `threshold` m of their targets."""
-    hip_ok = np.linalg.norm(hip_target - root_pos, axis=1) < threshold
-    return hip_ok & (np.linalg.norm(head_target - head_pos, axis=1) < threshold)
+    rp, head, hip_t, head_t = _f64(root_pos, head_pos, hip_target, head_target)
+    return _within(rp, hip_t, float(threshold)) & _within(head, head_t, float(threshold))
 
 
 def carry_success(box_pos: np.ndarray, target: np.ndarray, threshold: float = 0.2) -> np.ndarray:
     """Returns bool [N]: the box centre is within `threshold` m (3-D) of its target location."""
-    return np.linalg.norm(target - box_pos, axis=1) < threshold
+    box, t = _f64(box_pos, target)
+    return _within(box, t, float(threshold))

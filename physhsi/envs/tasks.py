@@ -17,6 +17,7 @@ import numpy as np
 
 from physhsi.config import Config
 from physhsi.envs import features as F
+from physhsi.envs import kernels as K
 from physhsi.envs import rewards as R
 from physhsi.envs.batch import RawBatch
 from physhsi.errors import ConfigError
@@ -26,21 +27,22 @@ if TYPE_CHECKING:
     from physhsi.envs.hsi_env import HSIEnv
     from physhsi.envs.vec_env import VecEnv
 
+_TERMINATION_IDS = np.array(C.TERMINATION_BODY_IDS, np.int64)
 LIE_SUCCESS = 0.30  # m, paper section 7.1
 BOX_KICK_SPEED = 1.0  # m/s, horizontal box speed that counts as kicked while the box is low
 
 
-def _sit_goal(b: RawBatch) -> np.ndarray:
-    return F.sit_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.corners())
+def _sit_goal(b: RawBatch, out: np.ndarray | None = None) -> np.ndarray:
+    return F.sit_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.corners(), out)
 
 
-def _lie_goal(b: RawBatch) -> np.ndarray:
-    return F.lie_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.targets[:, 1], b.corners())
+def _lie_goal(b: RawBatch, out: np.ndarray | None = None) -> np.ndarray:
+    return F.lie_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.targets[:, 1], b.corners(), out)
 
 
-def _carry_goal(b: RawBatch) -> np.ndarray:
+def _carry_goal(b: RawBatch, out: np.ndarray | None = None) -> np.ndarray:
     lin, ang = b.obj_velocities_world()
-    return F.carry_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.corners(), lin, ang)
+    return F.carry_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.corners(), lin, ang, out)
 
 
 def _sit_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarray:
@@ -99,8 +101,7 @@ def _carry_success(b: RawBatch, cfg: Config) -> np.ndarray:
 
 def fallen(b: RawBatch, cfg: Config) -> np.ndarray:
     """Returns bool [M]: a body other than feet and hands is below the termination height (after step 1)."""
-    low = np.any(b.body_pos[:, list(C.TERMINATION_BODY_IDS), 2] < cfg.env.termination_height, axis=1)
-    return low & (b.elapsed > 1)
+    return K.fallen(b.body_pos, _TERMINATION_IDS, cfg.env.termination_height, b.elapsed)
 
 
 # m/s and rad/s: no humanoid body or joint legitimately moves this fast (mocap joints stay under 25 rad/s).
@@ -110,7 +111,7 @@ MAX_SPEED = 200.0
 def exploded(b: RawBatch) -> np.ndarray:
     """Returns bool [M]: a humanoid velocity beyond MAX_SPEED, a numerical blow-up that MuJoCo's own
     instability reset (at 1e10) did not catch; such an episode ends as a failure."""
-    return ~(np.abs(b.qvel) <= MAX_SPEED).all(axis=1)  # NaN counts as exploded
+    return K.exploded(b.qvel, MAX_SPEED)  # NaN counts as exploded
 
 
 def box_low(b: RawBatch, cfg: Config) -> np.ndarray:
@@ -136,7 +137,7 @@ class TaskSpec:
     objects: str  # object family group: 'sit' | 'lie' | 'carry'
     episode_seconds: float
     goal_dim: int
-    goal: Callable[[RawBatch], np.ndarray]
+    goal: Callable[[RawBatch, np.ndarray | None], np.ndarray]  # float32 [M, goal_dim] (into out if given)
     reward: Callable[[RawBatch, RawBatch, float, Config], np.ndarray]
     success: Callable[[RawBatch, Config], np.ndarray]
     free_object: bool = False

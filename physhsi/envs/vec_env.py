@@ -12,17 +12,18 @@ from __future__ import annotations
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
 
+import mujoco
 import numpy as np
 
 from physhsi.config import Config
 from physhsi.envs import features as F
 from physhsi.envs import objects, tasks
 from physhsi.envs.batch import RawBatch
+from physhsi.envs.batch_io import MjDataViews, finish_step
 from physhsi.envs.core import EnvCore, ResetStateSampler
 from physhsi.envs.perturb import PerturbConfig
 from physhsi.envs.scene_model import SceneTemplate, build_templates
 from physhsi.envs.tracking import ReferenceTracks
-from physhsi.humanoid import constants as C
 from physhsi.seeding import derive_seed
 
 
@@ -53,9 +54,18 @@ class VecStep:
         return self.terminated | self.truncated
 
 
-def _physics(cores: list[EnvCore]) -> None:
-    for core in cores:
-        core.physics()
+def _physics(
+    pairs: list[tuple[mujoco.MjModel, mujoco.MjData]], rows: range, substeps: int, clock: np.ndarray
+) -> None:
+    """Runs `substeps` physics steps of the envs `rows`, recording each one's MuJoCo clock before and after
+    in clock [2, M] (s). MuJoCo calls only: they release the GIL, so threads may run several rows at once."""
+    for i in rows:
+        model, data = pairs[i]
+        clock[0, i] = data.time
+        mujoco.mj_step(model, data, nstep=substeps)
+        # mj_step leaves body poses one substep stale; features need poses consistent with qpos.
+        mujoco.mj_kinematics(model, data)
+        clock[1, i] = data.time
 
 
 def _take(raw: RawBatch, idx: np.ndarray) -> RawBatch:
@@ -109,7 +119,14 @@ class VecEnv:
         threads = min(cfg.env.physics_threads, num_envs)
         # Physics of M envs on a thread pool (MuJoCo releases the GIL); 1 = the calling thread only.
         self._pool = ThreadPoolExecutor(threads, thread_name_prefix="physics") if threads > 1 else None
-        self._chunks = [self.cores[k::threads] for k in range(threads)]
+        self._chunks = [range(k, num_envs, threads) for k in range(threads)]
+        self._views = MjDataViews(num_envs)  # every env's active MjData arrays, for compiled batch I/O
+        self._pairs: list[tuple[mujoco.MjModel, mujoco.MjData]] = []  # every env's active (model, data)
+        self._clock = np.zeros((2, num_envs))  # MuJoCo time before / after the last step's substeps (s)
+        # A step must advance the clock by `substeps` timesteps; MuJoCo's instability reset sets it to 0.
+        self._min_advance = (cfg.substeps - 0.5) * self.templates[0].model.opt.timestep
+        self._perturbing = self.perturb.num_projectiles > 0 or self.perturb.move_object_prob > 0
+        self.diverged = np.zeros(num_envs, bool)  # the last step blew up (MuJoCo reset or non-finite)
         self.returns = np.zeros(num_envs)
         self.succeeded = np.zeros(num_envs, bool)
         self.lifted_ever = np.zeros(num_envs, bool)
@@ -133,12 +150,14 @@ class VecEnv:
         for i in idx:
             core = self.cores[i]
             core.reset(use_rsi)
-            core.write_step(self.raw, i)
+            self._bind(int(i))
             core.write_episode(self.raw, i)
             self.ref_frame[i] = core.ref_frame
-        sub = _take(self.raw, idx)
-        state = sub.state()
-        self.obs[idx] = np.concatenate([state, self.task.goal(sub)], axis=1)
+        self.raw.elapsed[idx] = 0
+        self._views.gather(self.raw, idx)
+        obs = self._observe(_take(self.raw, idx))
+        self.obs[idx] = obs
+        state = obs[:, : F.STATE_DIM]
         for k, i in enumerate(idx):
             self.history[i] = state[k]
             ref = self.cores[i].amp_history
@@ -149,52 +168,85 @@ class VecEnv:
         self.succeeded[idx] = False
         self.lifted_ever[idx] = False
 
-    def _targets(self, actions: np.ndarray) -> np.ndarray:
-        a = np.asarray(actions, dtype=np.float64)
-        if a.shape != (self.num_envs, C.NUM_DOFS):
-            raise ValueError(f"action: expected shape [{self.num_envs}, {C.NUM_DOFS}], got {list(a.shape)}")
-        bad = ~np.isfinite(a).all(axis=1)
-        if bad.any():
-            raise ValueError(f"action: contains NaN or Inf (env indices {np.flatnonzero(bad).tolist()})")
-        return C.ACTION_OFFSET + C.ACTION_SCALE * np.clip(a, -1.0, 1.0)
+    def gather(self, idx: np.ndarray | None = None) -> None:
+        """Re-reads the simulator state of envs `idx` (default all) into `raw`, e.g. after placing a state
+        by hand (qpos + mj_forward)."""
+        self._views.gather(self.raw, idx)
+
+    def _bind(self, i: int) -> None:
+        """Points env `i`'s batch I/O at its core's active slot (a reset may have switched it)."""
+        core = self.cores[i]
+        lay = core.scene.template.layout
+        self._views.set(i, core.data, lay.object_body, lay.object_dof)
+        if len(self._pairs) <= i:
+            self._pairs.append((core.model, core.data))
+        else:
+            self._pairs[i] = (core.model, core.data)
+
+    def _observe(self, b: RawBatch) -> np.ndarray:
+        """Returns observations [n, Do] float32 = [state ‖ goal] of the rows of `b`, clipped to +-FEATURE_LIMIT."""
+        obs = np.empty((len(b.qpos), self.obs_dim), np.float32)
+        b.state_into(obs)
+        self.task.goal(b, obs[:, F.STATE_DIM :])
+        return np.clip(obs, -F.FEATURE_LIMIT, F.FEATURE_LIMIT, out=obs)
+
+    def _advance(self, actions: np.ndarray) -> None:
+        """Writes the PD targets, runs perturbations and physics of every env and gathers the new state
+        into `raw` (the previous one into `prev`); sets `diverged`."""
+        self._views.put_ctrl(actions)  # validates first: a NaN action raises before anything moves
+        raw = self.raw
+        raw.copy_into(self.prev)
+        raw.elapsed += 1
+        moved = (
+            [i for i, c in enumerate(self.cores) if c.perturb(int(raw.elapsed[i]))]
+            if self._perturbing
+            else []
+        )
+        substeps, clock = self.cfg.substeps, self._clock
+        if self._pool is None:
+            _physics(self._pairs, range(self.num_envs), substeps, clock)
+        else:
+            list(self._pool.map(lambda rows: _physics(self._pairs, rows, substeps, clock), self._chunks))
+        self._views.gather(raw)
+        # A blown-up step is garbage: the episode ends as a failure rather than going on from a teleported
+        # pose. The clock test costs one comparison; reading MuJoCo's warning counters cost 33 us per env.
+        self.diverged = (clock[1] < clock[0] + self._min_advance) | self._views.nonfinite
+        for i in moved:
+            self.cores[i].write_episode(raw, i)
 
     def step(self, actions: np.ndarray) -> VecStep:
         """Steps every env one control step with `actions` [M, 28] and auto-resets finished episodes."""
-        ctrl = self._targets(actions)
-        self.raw.copy_into(self.prev)
-        if self._pool is None:
-            for core, c in zip(self.cores, ctrl, strict=True):
-                core.step(c)
-        else:
-            for core, c in zip(self.cores, ctrl, strict=True):
-                core.pre_step(c)
-            list(self._pool.map(_physics, self._chunks))
-            for core in self.cores:
-                core.post_step()
-        for i, core in enumerate(self.cores):
-            core.write_step(self.raw, i)
-            if core.object_moved:
-                core.write_episode(self.raw, i)
+        self._advance(actions)
         raw, cfg = self.raw, self.cfg
-        state = np.clip(raw.state(), -F.FEATURE_LIMIT, F.FEATURE_LIMIT)
-        goal = np.clip(self.task.goal(raw), -F.FEATURE_LIMIT, F.FEATURE_LIMIT)
-        obs = np.concatenate([state, goal], axis=1)
+        obs = self._observe(raw)
+        state = obs[:, : F.STATE_DIM]
         reward = self.task.reward(self.prev, raw, self.dt, cfg).astype(np.float32)
         if self.tracking is not None:
             reward += self.tracking.bonus(cfg.task.tracking_weight, state, self.ref_frame, raw.elapsed)
         success = self.task.success(raw, cfg)
-        diverged = np.array([c.diverged for c in self.cores]) | tasks.exploded(raw)
-        terminated = tasks.fallen(raw, cfg) | diverged
+        terminated = tasks.fallen(raw, cfg) | self.diverged | tasks.exploded(raw)
         if self.task.carries:
             self.lifted_ever |= ~tasks.box_low(raw, cfg)
             terminated |= tasks.box_failure(raw, cfg, self.lifted_ever)
-        truncated = (raw.elapsed >= self.cores[0].max_steps) & ~terminated
-        self.history[:, :-1] = self.history[:, 1:]
-        self.history[:, -1] = state
-        amp_obs = self.history.reshape(self.num_envs, -1).copy()
-        self.returns += reward
-        self.succeeded |= success
-        done = terminated | truncated
+        m = self.num_envs
+        amp_obs = np.empty((m, self.amp_dim), np.float32)
+        truncated = np.empty(m, bool)
+        ep_return, ep_success = np.empty(m, np.float32), np.empty(m, np.float32)
+        any_done = finish_step(
+            state,
+            reward,
+            success,
+            terminated,
+            raw.elapsed,
+            self.cores[0].max_steps,
+            self.returns,
+            self.succeeded,
+            self.history,
+            amp_obs,
+            truncated,
+            ep_return,
+            ep_success,
+        )
         result = VecStep(
             obs=obs,
             amp_obs=amp_obs,
@@ -203,11 +255,12 @@ class VecEnv:
             truncated=truncated,
             success=success,
             final_obs=obs.copy(),
-            episode_return=np.where(done, self.returns, 0.0).astype(np.float32),
-            episode_success=np.where(done, self.succeeded, False).astype(np.float32),
+            episode_return=ep_return,
+            episode_success=ep_success,
         )
         self.obs[:] = obs
-        if self.auto_reset and done.any():
+        if self.auto_reset and any_done:
+            done = result.done
             self._reset_envs(np.flatnonzero(done))
             obs[done] = self.obs[done]
         return result

@@ -16,13 +16,13 @@ def test_blown_up_velocities_end_the_episode_and_normal_steps_do_not() -> None:
     stand = np.tile(C.standing_action(), (2, 1)).astype(np.float32)
     for _ in range(3):
         out = venv.step(stand)
-        assert not out.terminated.any() and not any(c.diverged for c in venv.cores)
+        assert not out.terminated.any() and not venv.diverged.any()
     core = venv.cores[1]
     core.data.qvel[6:] = 1e12  # beyond MuJoCo's velocity limit: it warns and resets the state
     out = venv.step(stand)
     assert np.isfinite(core.data.qpos).all()  # MuJoCo reset it: only the reset itself gives it away
-    assert core.diverged and out.terminated[1]
-    assert not venv.cores[0].diverged and not out.terminated[0]
+    assert venv.diverged[1] and out.terminated[1]
+    assert not venv.diverged[0] and not out.terminated[0]
 
 
 def test_a_blow_up_below_mujocos_limit_ends_the_episode_inside_the_wire_limits() -> None:

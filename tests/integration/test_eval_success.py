@@ -1,7 +1,7 @@
 """The evaluation runner's success / precision logic on real MuJoCo states of the real env.
 
 States are placed kinematically (qpos + mj_forward) at known distances from the targets, then read
-back through `EnvCore.write_step` exactly as the runner reads them after a step.
+back through `VecEnv.gather` (the same compiled gather a step ends with), as the runner reads them.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ def _place_root(env: VecEnv, i: int, pos: np.ndarray) -> None:
     core.data.qpos[0:3] = pos
     core.data.qvel[:] = 0.0
     mujoco.mj_forward(core.model, core.data)
-    core.write_step(env.raw, i)
+    env.gather(np.array([i]))
 
 
 def test_sit_success_at_019_not_021(rng: np.random.Generator) -> None:
@@ -75,7 +75,7 @@ def _place_box(env: VecEnv, i: int, centre: np.ndarray) -> None:
     core.data.qpos[adr : adr + 3] = centre - offset
     core.data.qvel[:] = 0.0
     mujoco.mj_forward(core.model, core.data)
-    core.write_step(env.raw, i)
+    env.gather(np.array([i]))
 
 
 def test_carry_success_is_box_centre_within_020(rng: np.random.Generator) -> None:

@@ -30,7 +30,11 @@ def test_heading_rotation_equals_the_inverse_heading_quaternion() -> None:
     np.testing.assert_allclose(geo.rotate_into_heading(c, s, v), ref, atol=1e-12)
     # the root's own rotation seen from its heading frame, as the features use it
     rel = geo.tan_norm(geo.quat_mul(geo.heading_quat_inv(q), q))
-    np.testing.assert_allclose(F._tan_norm_in_heading(c, s, q), rel, atol=1e-12)
+    n = len(q)
+    zeros3, zeros28 = np.zeros((n, 3)), np.zeros((n, 28))
+    state = F.state_features(zeros3, q, zeros3, zeros3, zeros28, zeros28, np.zeros((n, 4, 3)), zeros3, q)
+    np.testing.assert_allclose(state[:, F.ROOT_ROT], rel, atol=1e-6)  # float32 features
+    np.testing.assert_allclose(state[:, F.OBJ_ROT], rel, atol=1e-6)
 
 
 def test_a_vertical_x_axis_has_heading_zero() -> None:

@@ -1,0 +1,269 @@
+"""Compiled row kernels of the env hot path (numba): the ONE implementation of the state and goal features,
+the box geometry and the batch I/O between MuJoCo and `RawBatch`.
+
+Why compiled: the numpy versions cost ~1.5 us per numpy call whatever the batch size, and a vector step made
+about 300 of them, so at 16 envs features and rewards took a third of the physics time (issue 13). Here each
+quantity is a loop over rows of plain float arithmetic; the public functions in `features`, `rewards` and
+`batch` validate their inputs and call these. Compiled once per machine (`cache=True`, in `__pycache__`, or
+`NUMBA_CACHE_DIR`); `nogil` so physics threads are not blocked.
+
+Frames and units as in `physhsi.envs.features`: world frame in, heading frame out, m, rad, s.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numba
+import numpy as np
+
+from physhsi.humanoid import constants as C
+
+jit: Any = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+_EPS = 1e-9  # as physhsi.geometry: (cos, sin) = (1, 0) for a vertical x axis
+_SPHERE_DOFS = np.array([C.JOINTS[j].dofs.start for j in C.SPHERE_JOINTS], np.int64)  # [8] first DoF
+_HINGE_DOFS = np.array([C.JOINTS[j].dofs.start for j in C.HINGE_JOINTS], np.int64)  # [4]
+_JOINT_COLS = np.cumsum([0] + [6 if j.kind == "sphere" else 1 for j in C.JOINTS])[:-1]
+_SPHERE_COLS = np.array(_JOINT_COLS[list(C.SPHERE_JOINTS)], np.int64)  # [8] first column in the 52-D block
+_HINGE_COLS = np.array(_JOINT_COLS[list(C.HINGE_JOINTS)], np.int64)  # [4]
+_KEY_IDS = np.array(C.KEY_BODY_IDS, np.int64)  # [4] rows of RawBatch.body_pos
+
+
+@jit
+def heading_cs(q: np.ndarray) -> tuple[float, float]:
+    """Returns (cos, sin) of the heading (yaw of the x axis) of unit quaternion q [4] wxyz."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    hx, hy = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z)
+    n = np.sqrt(hx * hx + hy * hy)
+    if n > _EPS:
+        return hx / n, hy / n
+    return 1.0, 0.0
+
+
+@jit
+def put_heading(out: np.ndarray, col: int, c: float, s: float, x: float, y: float, z: float) -> None:
+    """Writes the world vector (x, y, z) rotated into the heading frame (cos c, sin s) at out[col:col+3]."""
+    out[col] = c * x + s * y
+    out[col + 1] = c * y - s * x
+    out[col + 2] = z
+
+
+@jit
+def put_tan_norm(out: np.ndarray, col: int, c: float, s: float, q: np.ndarray) -> None:
+    """Writes the tan-norm (x axis ‖ z axis) of rotation q [4] in the heading frame at out[col:col+6]."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    put_heading(out, col, c, s, 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y))
+    put_heading(out, col + 3, c, s, 2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y))
+
+
+@jit
+def quat_rotate(q: np.ndarray, vx: float, vy: float, vz: float) -> tuple[float, float, float]:
+    """Returns v rotated by unit quaternion q [4] wxyz (v' = q v q*)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+    return (
+        vx + w * tx + (y * tz - z * ty),
+        vy + w * ty + (z * tx - x * tz),
+        vz + w * tz + (x * ty - y * tx),
+    )
+
+
+@jit
+def put_euler_tan_norm(out: np.ndarray, col: int, a: float, b: float, g: float) -> None:
+    """Writes the tan-norm of Rx(a) Ry(b) Rz(g) (first and third matrix columns) at out[col:col+6]."""
+    sa, sb, sc = np.sin(a), np.sin(b), np.sin(g)
+    ca, cb, cc = np.cos(a), np.cos(b), np.cos(g)
+    out[col] = cb * cc
+    out[col + 1] = ca * sc + sa * sb * cc
+    out[col + 2] = sa * sc - ca * sb * cc
+    out[col + 3] = sb
+    out[col + 4] = -sa * cb
+    out[col + 5] = ca * cb
+
+
+@jit
+def joint_rows(out: np.ndarray, col: int, dof_pos: np.ndarray) -> None:
+    """Writes the 52-D joint encoding of hinge angles dof_pos [28] (rad) at out[col:col+52]."""
+    for j in range(_SPHERE_DOFS.shape[0]):
+        d = _SPHERE_DOFS[j]
+        put_euler_tan_norm(out, col + _SPHERE_COLS[j], dof_pos[d], dof_pos[d + 1], dof_pos[d + 2])
+    for j in range(_HINGE_DOFS.shape[0]):
+        out[col + _HINGE_COLS[j]] = dof_pos[_HINGE_DOFS[j]]
+
+
+@jit
+def state_row(
+    out: np.ndarray,
+    rp: np.ndarray,
+    rq: np.ndarray,
+    lin: np.ndarray,
+    ang: tuple[float, float, float],
+    dof_pos: np.ndarray,
+    dof_vel: np.ndarray,
+    key: np.ndarray,
+    op: np.ndarray,
+    oq: np.ndarray,
+) -> None:
+    """Writes one 114-D state (layout in physhsi.envs.features) into out [114]: root pos rp [3], quat rq
+    [4], linear velocity lin [3] and world angular velocity ang, DoF angles/velocities [28], key body
+    positions key [4, 3], object pose op [3], oq [4]; all world frame."""
+    c, s = heading_cs(rq)
+    out[0] = rp[2]
+    put_tan_norm(out, 1, c, s, rq)
+    put_heading(out, 7, c, s, lin[0], lin[1], lin[2])
+    put_heading(out, 10, c, s, ang[0], ang[1], ang[2])
+    joint_rows(out, 13, dof_pos)
+    for k in range(28):
+        out[65 + k] = dof_vel[k]
+    for k in range(4):
+        put_heading(out, 93 + 3 * k, c, s, key[k, 0] - rp[0], key[k, 1] - rp[1], key[k, 2] - rp[2])
+    put_heading(out, 105, c, s, op[0] - rp[0], op[1] - rp[1], op[2] - rp[2])
+    put_tan_norm(out, 108, c, s, oq)
+
+
+@jit
+def state_features(
+    out: np.ndarray,
+    root_pos: np.ndarray,
+    root_quat: np.ndarray,
+    lin: np.ndarray,
+    ang: np.ndarray,
+    dof_pos: np.ndarray,
+    dof_vel: np.ndarray,
+    key_pos: np.ndarray,
+    obj_pos: np.ndarray,
+    obj_quat: np.ndarray,
+) -> None:
+    """Fills out [N, 114] with the states of N rows of world-frame inputs (angular velocity world frame)."""
+    for i in range(out.shape[0]):
+        a = (ang[i, 0], ang[i, 1], ang[i, 2])
+        state_row(
+            out[i],
+            root_pos[i],
+            root_quat[i],
+            lin[i],
+            a,
+            dof_pos[i],
+            dof_vel[i],
+            key_pos[i],
+            obj_pos[i],
+            obj_quat[i],
+        )
+
+
+@jit
+def raw_state(
+    out: np.ndarray,
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    body_pos: np.ndarray,
+    obj_pos: np.ndarray,
+    obj_quat: np.ndarray,
+) -> None:
+    """Fills out [M, >=114] (first 114 columns) with the states of `RawBatch` rows: qpos [M, 35], qvel
+    [M, 34] (root angular velocity in the root frame, as MuJoCo's free joint), body_pos [M, 15, 3]."""
+    key = np.empty((4, 3))
+    for i in range(out.shape[0]):
+        q = qpos[i, 3:7]
+        ang = quat_rotate(q, qvel[i, 3], qvel[i, 4], qvel[i, 5])
+        for k in range(4):
+            for d in range(3):
+                key[k, d] = body_pos[i, _KEY_IDS[k], d]
+        state_row(
+            out[i],
+            qpos[i, 0:3],
+            q,
+            qvel[i, 0:3],
+            ang,
+            qpos[i, 7:35],
+            qvel[i, 6:34],
+            key,
+            obj_pos[i],
+            obj_quat[i],
+        )
+
+
+@jit
+def box_corners(
+    out: np.ndarray, center: np.ndarray, quat: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> None:
+    """Fills out [N, 8, 3] with the world corners of boxes [lo, hi] [N, 3] given in the frames (center
+    [N, 3], quat [N, 4]); corner k takes hi[d] where bit d of k is set."""
+    for i in range(out.shape[0]):
+        for k in range(8):
+            x = hi[i, 0] if k & 1 else lo[i, 0]
+            y = hi[i, 1] if k & 2 else lo[i, 1]
+            z = hi[i, 2] if k & 4 else lo[i, 2]
+            wx, wy, wz = quat_rotate(quat[i], x, y, z)
+            out[i, k, 0], out[i, k, 1], out[i, k, 2] = center[i, 0] + wx, center[i, 1] + wy, center[i, 2] + wz
+
+
+@jit
+def box_center(out: np.ndarray, center: np.ndarray, quat: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+    """Fills out [N, 3] with the world centres of boxes [lo, hi] [N, 3] in the frames (center, quat)."""
+    for i in range(out.shape[0]):
+        mx, my, mz = 0.5 * (lo[i, 0] + hi[i, 0]), 0.5 * (lo[i, 1] + hi[i, 1]), 0.5 * (lo[i, 2] + hi[i, 2])
+        wx, wy, wz = quat_rotate(quat[i], mx, my, mz)
+        out[i, 0], out[i, 1], out[i, 2] = center[i, 0] + wx, center[i, 1] + wy, center[i, 2] + wz
+
+
+@jit
+def heading_points(
+    out: np.ndarray, col: int, root_pos: np.ndarray, root_quat: np.ndarray, pts: np.ndarray
+) -> None:
+    """Writes world points pts [N, K, 3] relative to the root, in its heading frame, at out[:, col:col+3K]."""
+    for i in range(out.shape[0]):
+        c, s = heading_cs(root_quat[i])
+        rp = root_pos[i]
+        for k in range(pts.shape[1]):
+            p = pts[i, k]
+            put_heading(out[i], col + 3 * k, c, s, p[0] - rp[0], p[1] - rp[1], p[2] - rp[2])
+
+
+@jit
+def heading_vectors(out: np.ndarray, col: int, root_quat: np.ndarray, vec: np.ndarray) -> None:
+    """Writes world vectors vec [N, 3] (velocities: no root offset) in the heading frame at out[:, col:col+3]."""
+    for i in range(out.shape[0]):
+        c, s = heading_cs(root_quat[i])
+        put_heading(out[i], col, c, s, vec[i, 0], vec[i, 1], vec[i, 2])
+
+
+@jit
+def joint_features(out: np.ndarray, dof_pos: np.ndarray) -> None:
+    """Fills out [N, 52] with the joint encodings of hinge angles dof_pos [N, 28] (rad)."""
+    for i in range(out.shape[0]):
+        joint_rows(out[i], 0, dof_pos[i])
+
+
+@jit
+def rotate_rows(out: np.ndarray, quat: np.ndarray, vec: np.ndarray) -> None:
+    """Fills out [N, 3] with vectors vec [N, 3] rotated by unit quaternions quat [N, 4] (local -> world)."""
+    for i in range(out.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2] = quat_rotate(quat[i], vec[i, 0], vec[i, 1], vec[i, 2])
+
+
+@jit
+def fallen(body_pos: np.ndarray, ids: np.ndarray, height: float, elapsed: np.ndarray) -> np.ndarray:
+    """Returns bool [M]: a body in `ids` has its origin (body_pos [M, 15, 3], m) below `height`, from the
+    second control step on (elapsed [M] > 1)."""
+    out = np.zeros(body_pos.shape[0], np.bool_)
+    for i in range(body_pos.shape[0]):
+        if elapsed[i] > 1:
+            for b in ids:
+                if body_pos[i, b, 2] < height:
+                    out[i] = True
+                    break
+    return out
+
+
+@jit
+def exploded(qvel: np.ndarray, limit: float) -> np.ndarray:
+    """Returns bool [M]: some |qvel [M, D]| is above `limit` or not a number."""
+    out = np.zeros(qvel.shape[0], np.bool_)
+    for i in range(qvel.shape[0]):
+        for k in range(qvel.shape[1]):
+            if not abs(qvel[i, k]) <= limit:
+                out[i] = True
+                break
+    return out
