@@ -1,6 +1,6 @@
 """Benchmark: vector-env control steps/s per core vs a raw mj_step loop of the same compiled scene.
 
-Usage: .venv/bin/python bench/env_throughput.py [--quick] [--task sit]
+Usage: .venv/bin/python bench/env_throughput.py [--quick] [--task sit] [--profile]
 For M = 1, 16, 64 envs it times `VecEnv.step` (standing-pose actions, so episodes run to their time limit)
 and, in the same run, bare `mj_step` loops: on one private copy of the same scene template ("1-data") and
 round-robin over the env's own M models/datas ("M-data", same cache footprint). Ratios are
@@ -13,6 +13,8 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from collections.abc import Callable
+from typing import Any
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -67,6 +69,38 @@ def env_step_seconds(env: object, steps: int) -> float:
     return (time.perf_counter() - t0) / (steps * m)
 
 
+def profile_parts(env: object, rounds: int) -> dict[str, float]:
+    """Returns microseconds per env of each part of a `VecEnv.step` (best of 3), timed on its own on the
+    env's live state: the physics loop (substeps + kinematics) and the compiled/numpy parts around it."""
+    from physhsi.envs import tasks
+    from physhsi.envs import vec_env as V
+
+    e: Any = env
+    m, cfg = e.num_envs, e.cfg
+    actions = np.tile(C.standing_action(), (m, 1))
+    parts: dict[str, Callable[[], object]] = {
+        "step (all)": lambda: e.step(actions),
+        "physics loop": lambda: V._physics(e._pairs, range(m), cfg.substeps, e._clock),
+        "control write": lambda: e._views.put_ctrl(actions),
+        "prev copy": lambda: e.raw.copy_into(e.prev),
+        "gather": lambda: e._views.gather(e.raw),
+        "obs (state+goal)": lambda: e._observe(e.raw),
+        "reward": lambda: e.task.reward(e.prev, e.raw, e.dt, cfg),
+        "success": lambda: e.task.success(e.raw, cfg),
+        "terminations": lambda: tasks.fallen(e.raw, cfg) | tasks.exploded(e.raw),
+    }
+    out = {}
+    for name, fn in parts.items():
+        best = np.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            for _ in range(rounds):
+                fn()
+            best = min(best, (time.perf_counter() - t0) / rounds)
+        out[name] = best * 1e6 / m
+    return out
+
+
 def reset_seconds(env: object, n: int) -> tuple[float, float]:
     """Returns (seconds per warm env reset, seconds per scene compile from XML)."""
     core = env.cores[0]  # type: ignore[attr-defined]
@@ -87,6 +121,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer steps (< 30 s)")
     parser.add_argument("--task", default="sit")
+    parser.add_argument("--profile", action="store_true", help="also print where a step's time goes")
     args = parser.parse_args()
     cfg = Config()
     budget = 3000 if args.quick else 12000  # env control steps per M
@@ -99,6 +134,9 @@ def main() -> None:
         raw_m = raw_env_datas_seconds(env, max(5, budget // m))
         r1, rm = ours / (cfg.substeps * raw), ours / (cfg.substeps * raw_m)
         print(f"{m:>4} {1 / ours:>12.0f} {1 / raw:>13.0f} {r1:>6.2f} {1 / raw_m:>13.0f} {rm:>6.2f}")
+        if args.profile:
+            parts = profile_parts(env, max(20, budget // (4 * m)))
+            print("      " + ", ".join(f"{k} {v:.2f}" for k, v in parts.items()) + " (us per env)")
     warm, compile_s = reset_seconds(env, 50 if args.quick else 200)
     print(
         f"reset: warm {warm * 1e3:.2f} ms, scene compile {compile_s * 1e3:.2f} ms, ratio {warm / compile_s:.3f}"
