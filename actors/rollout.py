@@ -89,6 +89,8 @@ class _FinishedEpisodes:
         terminated = np.asarray(step.terminated, bool)  # failure; truncated = time limit
         done = terminated | np.asarray(step.truncated, bool)
         self.steps += 1
+        if not done.any():  # most steps end no episode: skip four empty [0] slices per step
+            return
         self.returns.append(step.episode_return[done])
         self.successes.append(step.episode_success[done])
         self.lengths.append(self.steps[done].copy())
@@ -97,11 +99,15 @@ class _FinishedEpisodes:
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Returns the Fragment episode fields: returns/successes/falls [E] float32, lengths [E] int32."""
+        parts = {
+            "episode_returns": (self.returns, np.float32),
+            "episode_successes": (self.successes, np.float32),
+            "episode_lengths": (self.lengths, np.int32),
+            "episode_falls": (self.falls, np.float32),
+        }
         return {
-            "episode_returns": np.concatenate(self.returns).astype(np.float32),
-            "episode_successes": np.concatenate(self.successes).astype(np.float32),
-            "episode_lengths": np.concatenate(self.lengths).astype(np.int32),
-            "episode_falls": np.concatenate(self.falls).astype(np.float32),
+            name: np.concatenate(rows).astype(dtype) if rows else np.zeros(0, dtype)
+            for name, (rows, dtype) in parts.items()
         }
 
 
@@ -121,6 +127,8 @@ def collect_fragment(
     (reset to 0 where an episode ends) so a caller passing the same array to consecutive fragments gets
     whole-episode `episode_lengths`. Without it, lengths count from the start of this fragment.
     Returns (fragment, next_obs [M, Do]); next_obs is where the following fragment starts.
+    Every [T, M, ...] field is written in place into an array allocated once per fragment (no per-step
+    list + np.stack); only the sparse timeout rows and finished-episode stats are gathered per step.
     """
     m = envs.num_envs
     obs_buf = np.empty((horizon + 1, m, obs.shape[-1]), np.float32)
@@ -129,8 +137,8 @@ def collect_fragment(
     rew_buf = np.empty((horizon, m), np.float32)
     term_buf = np.empty((horizon, m), bool)
     trunc_buf = np.empty((horizon, m), bool)
-    amp_rows: list[np.ndarray] = []
-    timeout_rows: list[np.ndarray] = []
+    amp_buf: np.ndarray | None = None  # [T, M, Da], allocated at the first step (Da comes from the env)
+    timeout_rows: list[np.ndarray] = []  # [K_t, Do] per step that had timeouts, in (t, m) order
     episodes = _FinishedEpisodes(np.zeros(m, np.int64) if episode_steps is None else episode_steps)
     for t in range(horizon):
         obs_buf[t] = obs
@@ -138,11 +146,15 @@ def collect_fragment(
         step = envs.step(actions)
         act_buf[t], logp_buf[t], rew_buf[t] = actions, logp, step.reward
         term_buf[t], trunc_buf[t] = step.terminated, step.truncated
-        amp_rows.append(np.asarray(step.amp_obs, np.float32))
-        timeout_rows.append(np.asarray(step.final_obs, np.float32)[step.truncated])
+        if amp_buf is None:
+            amp_buf = np.empty((horizon, *np.shape(step.amp_obs)), np.float32)
+        amp_buf[t] = step.amp_obs
+        if trunc_buf[t].any():
+            timeout_rows.append(np.asarray(step.final_obs, np.float32)[trunc_buf[t]])
         episodes.add(step)
         obs = step.obs
     obs_buf[horizon] = obs
+    assert amp_buf is not None, "collect_fragment needs horizon >= 1"
     fragment = Fragment(
         actor_id=meta.actor_id,
         incarnation=meta.incarnation,
@@ -150,16 +162,21 @@ def collect_fragment(
         policy_version=int(policy.version),
         task=meta.task,
         obs=obs_buf,
-        amp_obs=np.stack(amp_rows),
+        amp_obs=amp_buf,
         actions=act_buf,
         logp=logp_buf,
         task_rewards=rew_buf,
         terminations=term_buf,
         timeouts=trunc_buf,
-        timeout_obs=np.concatenate(timeout_rows).reshape(-1, obs.shape[-1]).astype(np.float32),
+        timeout_obs=_rows(timeout_rows, obs.shape[-1]),
         **episodes.arrays(),
     )
     return fragment, obs
+
+
+def _rows(rows: list[np.ndarray], dim: int) -> np.ndarray:
+    """Returns the [K, dim] float32 concatenation of `rows` ([K_i, dim] each; [0, dim] when none)."""
+    return np.concatenate(rows).astype(np.float32, copy=False) if rows else np.zeros((0, dim), np.float32)
 
 
 def rollout_loop(

@@ -2,7 +2,8 @@
 
 Used by the Ray actor (`actors/ray_actor.py`) and by `physhsi actor` (standalone). It registers with the
 learner (retrying with capped exponential backoff while the learner is unreachable), waits for weights,
-then loops: refresh the policy between fragments when a newer version exists, collect T x M, hand the
+then loops: refresh the policy between fragments when a newer version exists (evaluated with numpy,
+`actors/fast_policy.py`: torch's per-op overhead was 11% of an actor core), collect T x M, hand the
 fragment to the credit-limited stream (its own thread does the network write), heartbeat in the
 background and honour `paused`. A learner restart is survived: the stream reconnects and resends
 unacknowledged fragments, the heartbeat re-registers.
@@ -20,6 +21,7 @@ from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
+from actors.fast_policy import NumpyPolicy, fast_policy
 from actors.rollout import FragmentMeta, rollout_loop
 from physhsi.config import Config
 from physhsi.fragment import Fragment
@@ -74,14 +76,19 @@ def retry(fn: Callable[[], R], stop: threading.Event, what: str, max_backoff_s: 
     return None
 
 
+def _load_policy(arrays: dict[str, np.ndarray]) -> NumpyPolicy | InferencePolicy:
+    """Returns the actor's policy for weight `arrays`: validated by InferencePolicy, run with numpy."""
+    return fast_policy(InferencePolicy.from_state(PolicyState.from_arrays(arrays)))
+
+
 class _PolicyHolder:
     """Keeps the newest policy; `get()` swaps in a newer version only between fragments."""
 
     def __init__(self, source: WeightSource, first: WeightsSnapshot) -> None:
         self.source = source
-        self.policy = InferencePolicy.from_state(PolicyState.from_arrays(first.arrays))
+        self.policy = _load_policy(first.arrays)
 
-    def get(self) -> InferencePolicy:
+    def get(self) -> NumpyPolicy | InferencePolicy:
         """Returns the newest policy (polling the weight source without waiting)."""
         try:
             snap = self.source.poll(self.policy.version, timeout=0.0)
@@ -89,7 +96,7 @@ class _PolicyHolder:
             log.warning("weight poll failed (%s); keeping version %d", exc, self.policy.version)
             snap = None
         if snap is not None and snap.version > self.policy.version:
-            self.policy = InferencePolicy.from_state(PolicyState.from_arrays(snap.arrays))
+            self.policy = _load_policy(snap.arrays)
         return self.policy
 
 
