@@ -1,0 +1,29 @@
+"""Every config key documents itself: help text as dataclass field metadata, printed by the CLI."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from physhsi.cli.main import main
+from physhsi.config import Config
+from physhsi.config.describe import field_docs, section_docs
+
+
+def test_every_schema_field_has_help_text() -> None:
+    docs = field_docs()
+    assert len(docs) > 100  # every leaf of every section, not just the top level
+    missing = [d.key for d in docs if len(d.help.strip()) < 5]
+    assert missing == []
+    assert all(text for text in section_docs().values())
+    assert {f.name for f in dataclasses.fields(Config)} - {"name"} == set(section_docs())
+
+
+def test_config_show_help_fields_prints_a_known_fields_help(capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(["config", "show", "--help-fields", "--set", "ppo.max_policy_lag=7"])
+    assert rc == 0
+    out = capsys.readouterr().out.splitlines()
+    at = out.index("ppo.max_policy_lag: int = 7")  # the resolved value, not only the default
+    assert "dropped as stale" in out[at + 1]
+    assert out[at + 1].startswith("    ")
