@@ -10,6 +10,7 @@ Generator that is part of the state, so a resumed learner continues bit-for-bit.
 from __future__ import annotations
 
 import json
+import math
 from collections import defaultdict
 from collections.abc import Callable
 from typing import Any
@@ -31,14 +32,10 @@ from physhsi.seeding import derive_seed
 
 DemoSampler = Callable[[int, np.random.Generator], np.ndarray]
 KL_LR_FACTOR = 1.5  # rl_games' adaptive schedule step
-COUNTERS = (
-    "samples_received",
-    "samples_trained",
-    "fragments_received",
-    "dropped_stale",
-    "dropped_duplicate",
-    "dropped_future",
-    "updates",
+COUNTERS = ("samples_received", "samples_trained", "fragments_received", "updates")
+# The core asserts shapes and finiteness only; how large a value may be is the service's admission rule.
+_UNBOUNDED = ValueBounds(
+    obs=math.inf, amp_obs=math.inf, action=math.inf, logp=math.inf, reward=math.inf, episode_return=math.inf
 )
 
 
@@ -107,31 +104,23 @@ class Learner:
         self.counters: dict[str, int] = dict.fromkeys(COUNTERS, 0)
         self._pending: list[Fragment] = []
         self._pending_samples = 0
-        self._last_seq: dict[str, int] = {}
-        self.bounds = ValueBounds.from_service(cfg.service)  # the service's limits, checked again here
 
     # ------------------------------------------------------------------ data in
     def ingest(self, fragment: Fragment) -> bool:
-        """Queues `fragment` for the next update; returns False when dropped (stale, duplicate, future).
+        """Queues `fragment` for the next update and counts it; returns True.
 
-        Raises DataError if its shapes or values are invalid (values beyond `cfg.service.max_abs_*`). A
-        fragment is stale when it was collected more than `cfg.ppo.max_policy_lag` versions ago; a duplicate repeats (or precedes) a `seq` already
-        seen from the same actor incarnation (streams are ordered, so a lower seq is a resend).
+        Admission (value bounds, dedupe, staleness) is the service's (`learner.service.ingest`); the core
+        trains what it is given. It asserts what training needs: shapes matching its dims, finite values
+        (DataError otherwise) and a policy version it has had (not ahead of `version`).
         """
-        fragment.validate(self.obs_dim, self.amp_dim, self.action_dim, self.bounds)
+        fragment.validate(self.obs_dim, self.amp_dim, self.action_dim, _UNBOUNDED)
+        if fragment.policy_version > self.version:
+            raise DataError(
+                f"fragment field 'policy_version': {fragment.policy_version} is ahead of the learner's "
+                f"version {self.version}"
+            )
         self.counters["fragments_received"] += 1
         self.counters["samples_received"] += fragment.num_samples
-        key = f"{fragment.actor_id}\x1f{fragment.incarnation}"
-        if fragment.seq <= self._last_seq.get(key, -1):
-            self.counters["dropped_duplicate"] += 1
-            return False
-        self._last_seq[key] = fragment.seq
-        if fragment.policy_version > self.version:
-            self.counters["dropped_future"] += 1
-            return False
-        if self.version - fragment.policy_version > self.cfg.ppo.max_policy_lag:
-            self.counters["dropped_stale"] += 1
-            return False
         self._pending.append(fragment)
         self._pending_samples += fragment.num_samples
         return True
@@ -374,7 +363,6 @@ class Learner:
             "torch_rng": torch.get_rng_state(),
             "version": self.version,
             "counters": dict(self.counters),
-            "last_seq": dict(self._last_seq),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -396,5 +384,4 @@ class Learner:
         torch.set_rng_state(state["torch_rng"])
         self.version = int(state["version"])
         self.counters = {key: int(state["counters"].get(key, 0)) for key in COUNTERS}
-        self._last_seq = {str(k): int(v) for k, v in state["last_seq"].items()}
         self._pending, self._pending_samples = [], 0

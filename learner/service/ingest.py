@@ -1,5 +1,10 @@
 """Fragment admission: registration, rate limit, decode + validate, dedupe, staleness, bounded queue.
 
+This is the one place that decides which fragments train: the learner core trusts what `get()` hands it
+(it only asserts the shapes it needs). Staleness is judged at `submit` and once more as the trainer takes a
+fragment from the queue (`get`), since the learner may have updated while it waited; both are the same
+rule (`IngestLimits.lag_ok`).
+
 Input is untrusted: nothing is created per actor id (rate bucket, seq window, stats row) before the id is
 known to be registered, and the per-actor state is dropped again when the registration expires (`forget`).
 
@@ -16,17 +21,20 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 
 from learner.service.codec import decode_fragment
 from learner.service.control import ActorRecord, ControlState
 from learner.service.ids import check_id
 from learner.service.stats import StatusTracker
+from physhsi.config import PPOConfig, ServiceConfig
 from physhsi.errors import DataError
 from physhsi.fragment import Fragment, ValueBounds
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
 
-SEEN_WINDOW = 4096  # default seq window: seqs remembered per (actor, incarnation), and the allowed lead
+SEEN_WINDOW = ServiceConfig().seq_window  # default seq window: seqs remembered per (actor, incarnation)
 MAX_SEQ = (1 << 53) - 1  # ~3e6 years at 100 fragments/s; also exact as a float in JSON consumers
+MAX_FRAGMENT_SAMPLES = 1 << 20  # T x M of one fragment; far above any horizon x envs an actor runs
 
 
 class NotRegistered(DataError):
@@ -39,17 +47,38 @@ class RateLimited(Exception):
 
 
 @dataclass(frozen=True)
-class IngestLimits:
-    """What a fragment must satisfy: dims, value bounds, staleness, size, seq window and per-actor rate."""
+class FragmentDims:
+    """The array sizes a fragment must have: policy obs, discriminator obs and action (per env and step)."""
 
-    obs_dim: int
-    amp_dim: int
-    action_dim: int = 28
-    max_policy_lag: int = 4
-    max_fragment_samples: int = 1 << 20
-    fragments_per_second: float = 50.0
-    bounds: ValueBounds = field(default_factory=ValueBounds)
-    seq_window: int = SEEN_WINDOW
+    obs: int
+    amp: int
+    action: int = 28
+
+
+@dataclass(frozen=True)
+class IngestLimits:
+    """What a fragment must satisfy, read from the config sections that declare each limit: dims, value
+    bounds, rate and seq window (`service`), staleness (`ppo.max_policy_lag`)."""
+
+    dims: FragmentDims
+    service: ServiceConfig = field(default_factory=ServiceConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    max_fragment_samples: int = MAX_FRAGMENT_SAMPLES
+
+    @cached_property
+    def bounds(self) -> ValueBounds:
+        """Returns the largest |value| per fragment field (`service.max_abs_*`)."""
+        return ValueBounds.from_service(self.service)
+
+    @property
+    def fragments_per_second(self) -> float:
+        """Returns the per-actor rate limit (0 = unlimited)."""
+        return self.service.max_fragments_per_second_per_actor
+
+    def lag_ok(self, learner_version: int, policy_version: int) -> bool:
+        """Returns True when a fragment of `policy_version` may train at `learner_version`: at most
+        `ppo.max_policy_lag` versions behind, and not ahead (a policy this learner never had)."""
+        return 0 <= learner_version - policy_version <= self.ppo.max_policy_lag
 
 
 class TokenBucket:
@@ -124,7 +153,7 @@ class SeqWindow:
 
 
 class IngestPipeline:
-    """Admits fragments into a bounded queue; thread-safe."""
+    """Admits fragments into a queue of `service.ingest_queue_fragments`; thread-safe."""
 
     def __init__(
         self,
@@ -132,13 +161,13 @@ class IngestPipeline:
         control: ControlState,
         tracker: StatusTracker,
         weight_version: Callable[[], int],
-        queue_size: int,
     ) -> None:
         self.limits = limits
         self.control = control
         self.tracker = tracker
         self.weight_version = weight_version
-        self.queue: queue.Queue[Fragment] = queue.Queue(maxsize=max(1, queue_size))
+        size = max(1, limits.service.ingest_queue_fragments)
+        self.queue: queue.Queue[Fragment] = queue.Queue(maxsize=size)
         self._lock = threading.Lock()
         self._seen: dict[tuple[str, str], SeqWindow] = {}
         self._buckets: dict[str, TokenBucket] = {}
@@ -184,7 +213,7 @@ class IngestPipeline:
             raise DataError(
                 f"fragment field 'actions': {t}x{m} samples exceed the limit {lim.max_fragment_samples}"
             )
-        return decode_fragment(msg, lim.obs_dim, lim.amp_dim, lim.action_dim, lim.bounds)
+        return decode_fragment(msg, lim.dims.obs, lim.dims.amp, lim.dims.action, lim.bounds)
 
     def _reserve(self, frag: Fragment, first: int) -> bool:
         """Returns True when `frag.seq` is new for its incarnation; raises DataError outside the window.
@@ -196,7 +225,7 @@ class IngestPipeline:
             window = self._seen.get(key)
             if window is not None:
                 return window.reserve(frag.seq)
-            window = SeqWindow(self.limits.seq_window, first)
+            window = SeqWindow(self.limits.service.seq_window, first)
             fresh = window.reserve(frag.seq)  # a refused first seq leaves no window behind
             self._seen[key] = window
             return fresh
@@ -224,8 +253,7 @@ class IngestPipeline:
         if not fresh:
             self.tracker.dropped(frag.actor_id, "duplicate")
             return learner_pb2.ACK_RESULT_DUPLICATE
-        lag = self.weight_version() - frag.policy_version
-        if lag > self.limits.max_policy_lag or lag < 0:  # < 0: collected by a policy this learner never had
+        if not self.limits.lag_ok(self.weight_version(), frag.policy_version):
             self.tracker.dropped(frag.actor_id, "stale")
             return learner_pb2.ACK_RESULT_STALE
         if not self._put(frag, still_active):
@@ -265,11 +293,19 @@ class IngestPipeline:
             return {"buckets": len(self._buckets), "seq_windows": len(self._seen)}
 
     def get(self, timeout: float) -> Fragment | None:
-        """Returns the next accepted fragment, or None after `timeout` seconds."""
+        """Returns the next accepted fragment, or None after `timeout` seconds.
+
+        A fragment that fell more than `ppo.max_policy_lag` behind while it waited (the learner updated
+        meanwhile) is dropped here and counted as `core_dropped` (accepted, then not trained); None then.
+        """
         try:
-            return self.queue.get(timeout=timeout)
+            frag = self.queue.get(timeout=timeout)
         except queue.Empty:
             return None
+        if not self.limits.lag_ok(self.weight_version(), frag.policy_version):
+            self.tracker.core_dropped()
+            return None
+        return frag
 
     def close(self) -> None:
         """Stops blocking submitters (their fragments are not acknowledged and will be resent)."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import time
 from concurrent import futures
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +14,7 @@ import grpc
 from learner.service.auth import TokenInterceptor, check_bind
 from learner.service.control import ControlState, RedisControlMirror
 from learner.service.health import NOT_SERVING, HealthServicer
-from learner.service.ingest import IngestLimits, IngestPipeline
+from learner.service.ingest import FragmentDims, IngestLimits, IngestPipeline
 from learner.service.limits import ConcurrencyLimits, StreamBudget
 from learner.service.previews import PreviewStore
 from learner.service.servicer import LearnerServicer, ServicerSettings
@@ -25,93 +25,55 @@ from learner.service.version_mark import VersionMarkSink
 from learner.service.weights import MultiSink, WeightHub, WeightSink
 from learner.service.weights_redis import RedisWeightSink, redis_client
 from learner.service.wire import SERVICE_NAME, add_health_servicer, add_learner_servicer
-from physhsi.config import Config
+from physhsi.config import ActorsConfig, Config, LearnerConfig, PPOConfig, ServiceConfig
 from physhsi.errors import ConfigError
-from physhsi.fragment import ValueBounds
 
 log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
 class ServiceOptions:
-    """Everything the service needs to know; build with `from_config`."""
+    """What the service runs with: the fragment dims and the config sections it reads, passed whole (no
+    field is copied out of them). Build with `from_config`; `service.status_port` -1 = no HTTP server and
+    `learner.run_dir` '' = no version high-water mark (see version_mark.py)."""
 
-    obs_dim: int
-    amp_dim: int
-    action_dim: int = 28
-    bind: str = "127.0.0.1"
-    grpc_port: int = 0
-    status_port: int = 0  # -1 = no HTTP server
-    token: str = ""
-    redis_url: str = ""
-    redis_prefix: str = "physhsi"
-    max_message_bytes: int = 16 * 1024 * 1024
-    fragments_per_second: float = 50.0
-    max_unacked: int = 2
-    queue_size: int = 8
-    max_policy_lag: int = 4
-    stale_after: float = 10.0
-    desired_actors: int = 2
-    max_actors: int = 64  # bounds desired_actors and sizes the stream budget (limits.py)
-    workers: int = 16  # threads reserved for short calls, on top of the stream budget
-    checkpoint_every: int = 0
-    run_dir: str = ""  # '' = no version high-water mark (see version_mark.py)
-    bounds: ValueBounds = field(default_factory=ValueBounds)  # largest |value| per fragment field
-    seq_window: int = 4096
-    max_registered_actors: int = 1024
-    expire_after: float = 60.0  # s without heartbeat/fragment before a registration is dropped; 0 = never
-    status_max_connections: int = 32  # open HTTP status connections at once (status_http.py)
+    dims: FragmentDims
+    service: ServiceConfig = field(default_factory=ServiceConfig)
+    actors: ActorsConfig = field(default_factory=ActorsConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    learner: LearnerConfig = field(default_factory=LearnerConfig)
 
     @classmethod
-    def from_config(cls, cfg: Config, obs_dim: int, amp_dim: int, **overrides: Any) -> ServiceOptions:
-        """Returns options from `cfg` (service/actors/ppo/learner sections) with keyword overrides."""
-        s = cfg.service
-        base = cls(
-            obs_dim=obs_dim,
-            amp_dim=amp_dim,
-            bind=s.bind,
-            grpc_port=s.grpc_port,
-            status_port=s.status_port,
-            token=s.token,
-            redis_url=s.redis_url,
-            redis_prefix=s.redis_prefix,
-            max_message_bytes=s.max_message_bytes,
-            fragments_per_second=s.max_fragments_per_second_per_actor,
-            max_unacked=cfg.actors.max_unacked_fragments,
-            queue_size=s.ingest_queue_fragments,
-            max_policy_lag=cfg.ppo.max_policy_lag,
-            stale_after=cfg.actors.stale_after_seconds,
-            desired_actors=cfg.actors.num_actors,
-            max_actors=cfg.actors.max_actors,
-            workers=s.grpc_workers,
-            checkpoint_every=cfg.learner.checkpoint_every_updates,
-            run_dir=cfg.learner.run_dir,
-            bounds=ValueBounds.from_service(s),
-            seq_window=s.seq_window,
-            max_registered_actors=s.max_registered_actors,
-            status_max_connections=s.status_max_connections,
-            expire_after=cfg.actors.expire_after_seconds or 6.0 * cfg.actors.stale_after_seconds,
-        )
-        return replace(base, **overrides)
+    def from_config(cls, cfg: Config, obs_dim: int, amp_dim: int, action_dim: int = 28) -> ServiceOptions:
+        """Returns the options of `cfg` (its service/actors/ppo/learner sections) for fragments of these dims."""
+        dims = FragmentDims(obs_dim, amp_dim, action_dim)
+        return cls(dims, cfg.service, cfg.actors, cfg.ppo, cfg.learner)
+
+    @property
+    def expire_after(self) -> float:
+        """Returns the seconds without heartbeat/fragment before a registration is dropped
+        (`actors.expire_after_seconds`; 0 there = 6 x `actors.stale_after_seconds`)."""
+        return self.actors.expire_after_seconds or 6.0 * self.actors.stale_after_seconds
 
 
 class LearnerService:
     """The running learner: `start()`, then `grpc_address` / `status_address`; `stop()` to shut down."""
 
     def __init__(self, core: Core, options: ServiceOptions, checkpointer: Checkpointer | None = None) -> None:
-        check_bind(options.bind, options.token)
-        if options.obs_dim <= 0 or options.amp_dim <= 0:
-            raise ConfigError("service.obs_dim/amp_dim: must be positive (got "
-                              f"{options.obs_dim}/{options.amp_dim})")  # fmt: skip
-        self.options = o = options
+        check_bind(options.service.bind, options.service.token)
+        if options.dims.obs <= 0 or options.dims.amp <= 0:
+            raise ConfigError("fragment dims obs/amp: must be positive (got "
+                              f"{options.dims.obs}/{options.dims.amp})")  # fmt: skip
+        self.options = options
+        o, run_dir = options.service, options.learner.run_dir
         self.core = core
         self.tracker = StatusTracker(weight_version=lambda: self.hub.version)
         # the periodic evaluation adds its previews here (in-process, like tracker.eval_result)
-        self.previews = PreviewStore(Path(o.run_dir) / "previews" if o.run_dir else None)
+        self.previews = PreviewStore(Path(run_dir) / "previews" if run_dir else None)
         self.hub = WeightHub()
         sinks: list[WeightSink] = [self.hub]
-        if o.run_dir:
-            sinks.append(VersionMarkSink(o.run_dir))
+        if run_dir:
+            sinks.append(VersionMarkSink(run_dir))
         mirror = None
         self.redis_sink: RedisWeightSink | None = None
         if o.redis_url:
@@ -119,24 +81,20 @@ class LearnerService:
             mirror = RedisControlMirror(client, o.redis_prefix)
             self.redis_sink = RedisWeightSink(client, o.redis_prefix)
             sinks.append(self.redis_sink)
+        actors = options.actors
         self.control = ControlState(
-            o.desired_actors, mirror, max_actors=o.max_actors, max_registered=o.max_registered_actors
+            actors.num_actors, mirror, max_actors=actors.max_actors, max_registered=o.max_registered_actors
         )
-        limits = IngestLimits(
-            o.obs_dim, o.amp_dim, o.action_dim, o.max_policy_lag, 1 << 20, o.fragments_per_second,
-            o.bounds, o.seq_window,
-        )  # fmt: skip
-        self.pipeline = IngestPipeline(
-            limits, self.control, self.tracker, lambda: self.hub.version, o.queue_size
-        )
+        limits = IngestLimits(options.dims, o, options.ppo)
+        self.pipeline = IngestPipeline(limits, self.control, self.tracker, lambda: self.hub.version)
         self.loop = TrainingLoop(
-            core, self.pipeline, MultiSink(sinks), self.tracker, self.control,
-            checkpointer=checkpointer, checkpoint_every=o.checkpoint_every, maintenance=self._maintenance,
+            core, self.pipeline, MultiSink(sinks), self.tracker, self.control, checkpointer=checkpointer,
+            checkpoint_every=options.learner.checkpoint_every_updates, maintenance=self._maintenance,
         )  # fmt: skip
-        self.limits = ConcurrencyLimits.for_actors(o.max_actors, o.workers)
+        self.limits = ConcurrencyLimits.for_actors(actors.max_actors, o.grpc_workers)
         self.streams = StreamBudget(self.limits.max_streams)
         self.health = HealthServicer((SERVICE_NAME,), self.streams)
-        settings = ServicerSettings(o.max_unacked, o.obs_dim, o.amp_dim, o.action_dim)
+        settings = ServicerSettings(options.dims, actors)
         self.servicer = LearnerServicer(
             settings, self.pipeline, self.control, self.hub, self.status, self.streams
         )
@@ -175,7 +133,7 @@ class LearnerService:
             weight_version=self.hub.version,
             queue_depth=self.pipeline.queue.qsize(),
             queue_capacity=self.pipeline.queue.maxsize,
-            stale_after=self.options.stale_after,
+            stale_after=self.options.actors.stale_after_seconds,
             core_counters=core_counters(self.core),
         )
         doc["streams"] = self.streams.describe()
@@ -190,22 +148,22 @@ class LearnerService:
         if self.streams.saturated:  # still serving the actors it has, so not a failure, but say so
             return True, (
                 f"serving; saturated: {self.streams.limit} of {self.streams.limit} long-lived streams open, "
-                f"new actors are refused (raise actors.max_actors, now {self.options.max_actors})"
+                f"new actors are refused (raise actors.max_actors, now {self.options.actors.max_actors})"
             )
         return True, "serving"
 
     @property
     def grpc_address(self) -> str:
         """Returns 'host:port' of the gRPC server."""
-        return f"{self.options.bind}:{self.grpc_port}"
+        return f"{self.options.service.bind}:{self.grpc_port}"
 
     @property
     def status_address(self) -> str:
         """Returns 'host:port' of the HTTP status server."""
-        return f"{self.options.bind}:{self.status_port}"
+        return f"{self.options.service.bind}:{self.status_port}"
 
     def _build_grpc(self) -> grpc.Server:
-        o = self.options
+        o = self.options.service
         interceptors = [TokenInterceptor(o.token)] if o.token else []
         threads = self.limits.threads
         server = grpc.server(
@@ -234,18 +192,16 @@ class LearnerService:
         self.loop.start()
         self._grpc = self._build_grpc()
         self._grpc.start()
-        if self.options.status_port >= 0:
+        o = self.options.service
+        if o.status_port >= 0:
             try:
                 self._http = StatusHTTPServer(
-                    self.options.bind, self.options.status_port, self.status, self.healthy,
-                    self.options.token, history=self.tracker.history, previews=self.previews,
-                    max_connections=self.options.status_max_connections,
+                    o.bind, o.status_port, self.status, self.healthy, o.token, history=self.tracker.history,
+                    previews=self.previews, max_connections=o.status_max_connections,
                 ).start()  # fmt: skip
             except OSError as exc:
                 self.stop()
-                raise ConfigError(
-                    f"service.status_port: cannot bind {self.options.status_port}: {exc}"
-                ) from exc
+                raise ConfigError(f"service.status_port: cannot bind {o.status_port}: {exc}") from exc
             self.status_port = self._http.port
         return self
 

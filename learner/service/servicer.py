@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import grpc
@@ -18,21 +18,26 @@ import grpc
 from learner.service.codec import FRAGMENT_SCHEMA_VERSION
 from learner.service.control import ControlState, TooManyActors
 from learner.service.ids import check_id
-from learner.service.ingest import MAX_SEQ, IngestPipeline, NotRegistered, RateLimited
+from learner.service.ingest import MAX_SEQ, FragmentDims, IngestPipeline, NotRegistered, RateLimited
 from learner.service.limits import StreamBudget
 from learner.service.weights import WeightHub
+from physhsi.config import ActorsConfig
 from physhsi.errors import ConfigError, DataError
 from protos.physhsi.v1 import fragment_pb2, learner_pb2, learner_pb2_grpc
 
 
 @dataclass(frozen=True)
 class ServicerSettings:
-    """Values the servicer advertises to actors."""
+    """Values the servicer advertises to actors: the fragment dims and the credit K
+    (`actors.max_unacked_fragments`)."""
 
-    max_unacked: int
-    obs_dim: int
-    amp_dim: int
-    action_dim: int = 28
+    dims: FragmentDims
+    actors: ActorsConfig = field(default_factory=ActorsConfig)
+
+    @property
+    def max_unacked(self) -> int:
+        """Returns the credit K: fragments an actor may have unacknowledged."""
+        return self.actors.max_unacked_fragments
 
 
 class LearnerServicer(learner_pb2_grpc.LearnerServicer):
@@ -137,9 +142,9 @@ class LearnerServicer(learner_pb2_grpc.LearnerServicer):
             max_unacked=s.max_unacked,
             paused=self.control.paused,
             desired_actors=self.control.desired_actors,
-            obs_dim=s.obs_dim,
-            amp_dim=s.amp_dim,
-            action_dim=s.action_dim,
+            obs_dim=s.dims.obs,
+            amp_dim=s.dims.amp,
+            action_dim=s.dims.action,
             restarts=rec.restarts,
         )
 

@@ -27,6 +27,7 @@ from learner.service.server import LearnerService, ServiceOptions
 from learner.service.sink_core import SinkCore
 from learner.service.synthetic import mlp_arrays
 from physhsi.config import load_config
+from tests.service_options import service_options
 
 TOKEN = "dash-board-token"
 FRAGMENTS = 28  # smoke config: 8 steps x 2 envs per fragment, 128 samples per update -> 3 updates
@@ -104,10 +105,12 @@ class _Dom(HTMLParser):
 
 @pytest.fixture
 def trained(repo_root: Path, tmp_path: Path) -> Iterator[LearnerService]:
-    cfg = load_config(repo_root / "configs" / "smoke.yaml", [f"learner.run_dir={tmp_path / 'run'}"])
+    sets = [f"learner.run_dir={tmp_path / 'run'}", f"service.token={TOKEN}",
+            "service.max_fragments_per_second_per_actor=0"]  # fmt: skip
+    cfg = load_config(repo_root / "configs" / "smoke.yaml", sets)
     obs_dim, amp_dim = resolve_dims(cfg)
     core, checkpointer = learner_core(cfg, obs_dim, amp_dim, resume=False)
-    opts = ServiceOptions.from_config(cfg, obs_dim, amp_dim, token=TOKEN, fragments_per_second=0.0)
+    opts = ServiceOptions.from_config(cfg, obs_dim, amp_dim)
     service = LearnerService(core, opts, checkpointer).start()
     stop = threading.Event()
     worker_opts = WorkerOptions(learner=service.grpc_address, token=TOKEN, max_fragments=FRAGMENTS)
@@ -163,7 +166,7 @@ def test_dashboard_shows_live_training(trained: LearnerService, repo_root: Path,
 
 def test_page_is_open_but_data_needs_the_token(tmp_path: Path) -> None:
     core = SinkCore(mlp_arrays(np.random.default_rng(0), 6, (4,), 28), 1 << 30)
-    service = LearnerService(core, ServiceOptions(obs_dim=6, amp_dim=8, token=TOKEN)).start()
+    service = LearnerService(core, service_options(6, 8, {"service.token": TOKEN})).start()
     base = f"http://{service.status_address}"
     try:
         code, headers, page = _get(f"{base}/")

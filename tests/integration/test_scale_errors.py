@@ -7,10 +7,11 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
-from learner.service.server import LearnerService, ServiceOptions
+from learner.service.server import LearnerService
 from learner.service.sink_core import SinkCore
 from learner.service.synthetic import mlp_arrays
 from physhsi.cli.main import main
+from tests.service_options import service_options
 
 TOKEN = "right-token"
 
@@ -18,7 +19,9 @@ TOKEN = "right-token"
 @pytest.fixture
 def learner() -> Iterator[LearnerService]:
     core = SinkCore(mlp_arrays(np.random.default_rng(0), 10, (8,), 28), 10**9, keep=10)
-    svc = LearnerService(core, ServiceOptions(obs_dim=10, amp_dim=16, token=TOKEN, max_actors=8)).start()
+    svc = LearnerService(
+        core, service_options(10, 16, {"service.token": TOKEN, "actors.max_actors": 8})
+    ).start()
     yield svc
     svc.stop(final_checkpoint=False)
 

@@ -20,20 +20,22 @@ from redis_server import RedisServer, redis_server  # noqa: F401  (fixture)
 
 from learner.service.client import LearnerClient
 from learner.service.codec import encode_fragment
-from learner.service.server import LearnerService, ServiceOptions
+from learner.service.server import LearnerService
 from learner.service.sink_core import SinkCore
 from learner.service.status_http import StatusHTTPServer
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.cli.main import main as cli_main
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
+from tests.service_options import service_options
 
 OBS, AMP, T, M = 10, 16, 4, 2
 
 
-def _service(**kw: object) -> LearnerService:
-    base: dict[str, object] = {"obs_dim": OBS, "amp_dim": AMP, "status_port": -1}
+def _service(sets: dict[str, object] | None = None) -> LearnerService:
     core = SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=100)
-    return LearnerService(core, ServiceOptions(**{**base, **kw})).start()  # type: ignore[arg-type]
+    return LearnerService(
+        core, service_options(OBS, AMP, {"service.status_port": -1, **(sets or {})})
+    ).start()
 
 
 @pytest.fixture
@@ -144,7 +146,7 @@ def test_rejected_fragments_with_distinct_2mb_ids_do_not_grow_the_learner(
 
 
 def test_registrations_that_stop_heartbeating_expire_with_their_state() -> None:
-    service = _service(expire_after=1.0)
+    service = _service({"actors.expire_after_seconds": 1.0})
     client = LearnerClient(service.grpc_address)
     try:
         client.register("quiet", "h", M, "i0")
@@ -170,7 +172,7 @@ def test_registrations_that_stop_heartbeating_expire_with_their_state() -> None:
 
 
 def test_expiry_also_removes_the_redis_copy(redis_server: RedisServer) -> None:  # noqa: F811
-    service = _service(expire_after=0.5, redis_url=redis_server.url)
+    service = _service({"actors.expire_after_seconds": 0.5, "service.redis_url": redis_server.url})
     client = LearnerClient(service.grpc_address)
     try:
         client.register("quiet", "h", M, "i0")
@@ -184,7 +186,7 @@ def test_expiry_also_removes_the_redis_copy(redis_server: RedisServer) -> None: 
     finally:
         client.close()
         service.stop()
-    restarted = _service(redis_url=redis_server.url)  # a learner restart does not bring it back
+    restarted = _service({"service.redis_url": redis_server.url})  # a learner restart does not bring it back
     try:
         assert [r.actor_id for r in restarted.control.actors()] == ["alive"]
     finally:
@@ -192,7 +194,7 @@ def test_expiry_also_removes_the_redis_copy(redis_server: RedisServer) -> None: 
 
 
 def test_registered_actor_count_is_capped() -> None:
-    service = _service(max_registered_actors=2)
+    service = _service({"service.max_registered_actors": 2})
     client = LearnerClient(service.grpc_address)
     try:
         client.register("a0", "h", M, "i0")
@@ -220,7 +222,7 @@ def test_a_new_incarnation_drops_the_old_seq_window(served: tuple[LearnerService
 def test_an_expired_actor_re_registers_and_loses_no_fragment() -> None:
     """The real FragmentStream: a fragment sent after the registration expired is delivered once the
     stream's reconnect hook has registered again (FAILED_PRECONDITION is retried, not fatal)."""
-    service = _service(expire_after=0.5)
+    service = _service({"actors.expire_after_seconds": 0.5})
     client = LearnerClient(service.grpc_address)
     try:
         stream = client.fragment_stream(2, register=("sleepy", "h", M, "i0"))  # registers on connect
@@ -263,7 +265,7 @@ def test_redis_records_with_bad_ids_are_dropped_at_load(
     }
     redis_server.client().hset("physhsi:actors", mapping=records)  # type: ignore[arg-type]
     with caplog.at_level(logging.WARNING, logger="learner.service.control"):
-        service = _service(redis_url=redis_server.url)
+        service = _service({"service.redis_url": redis_server.url})
     try:
         assert [r.actor_id for r in service.control.actors()] == ["a0"]
         assert [r["id"] for r in service.status()["actors"]] == ["a0"]

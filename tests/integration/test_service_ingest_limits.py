@@ -18,13 +18,14 @@ from train_support import wait_for
 
 from learner.service.client import LearnerClient
 from learner.service.codec import encode_fragment, encode_tensor
-from learner.service.server import LearnerService, ServiceOptions
+from learner.service.server import LearnerService
 from learner.service.sink_core import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from learner.service.wire import HEALTH_SERVICE_NAME, METHODS, SERVICE_NAME
 from physhsi.config import load_config
 from physhsi.fragment import ValueBounds
 from protos.physhsi.v1 import fragment_pb2, health_pb2, learner_pb2
+from tests.service_options import service_options
 
 OBS, AMP, T, M = 10, 16, 4, 2
 Mutation = Callable[[fragment_pb2.TrajectoryFragment], None]
@@ -33,9 +34,8 @@ Mutation = Callable[[fragment_pb2.TrajectoryFragment], None]
 @pytest.fixture
 def served() -> Iterator[tuple[LearnerService, SinkCore, LearnerClient]]:
     core = SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=100)
-    service = LearnerService(
-        core, ServiceOptions(obs_dim=OBS, amp_dim=AMP, status_port=-1, fragments_per_second=0.0)
-    ).start()
+    sets = {"service.status_port": -1, "service.max_fragments_per_second_per_actor": 0.0}
+    service = LearnerService(core, service_options(OBS, AMP, sets)).start()
     client = LearnerClient(service.grpc_address)
     client.register("a0", "h", M, "i0")
     yield service, core, client
@@ -100,10 +100,13 @@ def test_extreme_finite_values_are_rejected_and_change_nothing(
 
 def test_value_bounds_come_from_the_config() -> None:
     cfg = load_config(None, ["service.max_abs_obs=20", "service.max_abs_reward=0.5", "service.seq_window=7"])
-    opts = ServiceOptions.from_config(cfg, OBS, AMP, status_port=-1, grpc_port=0, fragments_per_second=0.0)
-    assert opts.bounds == ValueBounds(obs=20.0, reward=0.5) and opts.seq_window == 7
+    sets = {"service.status_port": -1, "service.max_fragments_per_second_per_actor": 0.0}
+    opts = service_options(OBS, AMP, sets, cfg=cfg)
     core = SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=10)
     service = LearnerService(core, opts).start()
+    limits = service.pipeline.limits  # the config section itself, not copies of its fields
+    assert limits.service is opts.service and limits.service.seq_window == 7
+    assert limits.bounds == ValueBounds(obs=20.0, reward=0.5)
     client = LearnerClient(service.grpc_address)
     client.register("a0", "h", M, "i0")
     msg = _msg(0)
@@ -244,7 +247,12 @@ def test_register_next_seq_anchors_the_first_seq(
 def test_an_actor_past_the_window_survives_a_learner_restart() -> None:
     """The real FragmentStream keeps counting across a restart and re-registers with where it stands, so
     its first fragment to the new learner (seq 12, window 4) is accepted, not refused as far ahead."""
-    opts = ServiceOptions(obs_dim=OBS, amp_dim=AMP, status_port=-1, fragments_per_second=0.0, seq_window=4)
+    sets = {
+        "service.status_port": -1,
+        "service.max_fragments_per_second_per_actor": 0.0,
+        "service.seq_window": 4,
+    }
+    opts = service_options(OBS, AMP, sets)
     core = SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=100)
     service = LearnerService(core, opts).start()
     client = LearnerClient(service.grpc_address)
@@ -255,7 +263,9 @@ def test_an_actor_past_the_window_survives_a_learner_restart() -> None:
         assert stream.flush(timeout=10.0) and stream.results["ACK_RESULT_ACCEPTED"] == 12
         service.stop()
         core = SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=100)
-        service = LearnerService(core, replace(opts, grpc_port=service.grpc_port)).start()
+        service = LearnerService(
+            core, replace(opts, service=replace(opts.service, grpc_port=service.grpc_port))
+        ).start()
         stream.send(_msg(12), timeout=10.0)
         stream.send(_msg(13), timeout=10.0)
         assert stream.flush(timeout=30.0), "the fragments never reached the restarted learner"

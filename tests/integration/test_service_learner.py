@@ -12,10 +12,11 @@ from learner.checkpoint import list_checkpoints, read_checkpoint
 from learner.learner import Learner
 from learner.service.client import LearnerClient
 from learner.service.cores import checkpointer_for
-from learner.service.server import LearnerService, ServiceOptions
+from learner.service.server import LearnerService
 from learner.service.synthetic import synthetic_fragment
 from physhsi.config import load_config
 from physhsi.models import InferencePolicy, PolicyState
+from tests.service_options import service_options
 
 OBS, AMP, T, M = 12, 20, 8, 2
 
@@ -27,9 +28,9 @@ def _demo_sampler(n: int, rng: np.random.Generator) -> np.ndarray:
 def test_real_learner_trains_from_the_stream(repo_root: Path, tmp_path: Path) -> None:
     cfg = load_config(repo_root / "configs" / "smoke.yaml", ["amp.demo_buffer_size=256"])
     core = Learner(cfg, OBS, AMP, _demo_sampler)
-    opts = ServiceOptions.from_config(
-        cfg, OBS, AMP, status_port=-1, fragments_per_second=0.0, checkpoint_every=1
-    )
+    sets = {"service.status_port": -1, "service.max_fragments_per_second_per_actor": 0.0,
+            "learner.checkpoint_every_updates": 1}  # fmt: skip
+    opts = service_options(OBS, AMP, sets, cfg=cfg)
     service = LearnerService(core, opts, checkpointer_for(tmp_path, keep=2)).start()
     client = LearnerClient(service.grpc_address)
     reply = client.register("a0", "h", M, "i0")

@@ -14,10 +14,11 @@ from train_support import wait_for
 from learner.service.client import LearnerClient
 from learner.service.health import SERVING
 from learner.service.limits import SPARE_STREAMS, STREAMS_PER_ACTOR, ConcurrencyLimits
-from learner.service.server import LearnerService, ServiceOptions
+from learner.service.server import LearnerService
 from learner.service.sink_core import SinkCore
 from learner.service.synthetic import mlp_arrays
 from protos.physhsi.v1 import learner_pb2
+from tests.service_options import service_options
 
 OBS, AMP = 10, 16
 MAX_ACTORS = 3  # -> 2 x 3 + SPARE_STREAMS long-lived streams
@@ -26,7 +27,9 @@ MAX_ACTORS = 3  # -> 2 x 3 + SPARE_STREAMS long-lived streams
 @pytest.fixture
 def service() -> Iterator[LearnerService]:
     core = SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=100)
-    opts = ServiceOptions(obs_dim=OBS, amp_dim=AMP, max_actors=MAX_ACTORS, workers=2, desired_actors=1)
+    opts = service_options(
+        OBS, AMP, {"actors.max_actors": MAX_ACTORS, "service.grpc_workers": 2, "actors.num_actors": 1}
+    )
     svc = LearnerService(core, opts).start()
     yield svc
     svc.stop(final_checkpoint=False)

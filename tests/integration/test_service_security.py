@@ -13,11 +13,12 @@ import pytest
 from learner.service.client import LearnerClient, LearnerRejected
 from learner.service.codec import FRAGMENT_SCHEMA_VERSION, encode_fragment, encode_tensor
 from learner.service.health import SERVING
-from learner.service.server import LearnerService, ServiceOptions
+from learner.service.server import LearnerService
 from learner.service.sink_core import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.errors import ConfigError, DataError
 from protos.physhsi.v1 import fragment_pb2
+from tests.service_options import service_options
 
 OBS, AMP, T, M = 10, 16, 4, 2
 TOKEN = "s3cret-token"
@@ -27,9 +28,9 @@ def _core() -> SinkCore:
     return SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=100)
 
 
-def _service(**kw: object) -> LearnerService:
-    base: dict[str, object] = {"obs_dim": OBS, "amp_dim": AMP, "fragments_per_second": 0.0}
-    return LearnerService(_core(), ServiceOptions(**{**base, **kw})).start()  # type: ignore[arg-type]
+def _service(sets: dict[str, object] | None = None) -> LearnerService:
+    base: dict[str, object] = {"service.max_fragments_per_second_per_actor": 0.0}
+    return LearnerService(_core(), service_options(OBS, AMP, {**base, **(sets or {})})).start()
 
 
 def _msg(seq: int = 0, steps: int = T) -> fragment_pb2.TrajectoryFragment:
@@ -50,14 +51,14 @@ def _http(url: str, token: str | None = None) -> int:
 
 
 def test_non_loopback_bind_needs_a_token() -> None:
-    opts = ServiceOptions(obs_dim=OBS, amp_dim=AMP, bind="0.0.0.0")
+    opts = service_options(OBS, AMP, {"service.bind": "0.0.0.0"})
     with pytest.raises(ConfigError, match="token"):
         LearnerService(_core(), opts)  # refused before anything binds
 
 
 @pytest.fixture
 def secured() -> Iterator[LearnerService]:
-    service = _service(token=TOKEN)
+    service = _service({"service.token": TOKEN})
     yield service
     service.stop()
 
@@ -104,7 +105,7 @@ def test_http_token(secured: LearnerService) -> None:
 
 
 def test_oversized_message_is_refused() -> None:
-    service = _service(max_message_bytes=64 * 1024, status_port=-1)
+    service = _service({"service.max_message_bytes": 64 * 1024, "service.status_port": -1})
     client = LearnerClient(service.grpc_address, max_message_bytes=1 << 24)
     client.register("a0", "h", M, "i0")
     big = _msg(steps=400)  # 400 x 2 x (10 + 16 + 28 + ...) float32: ~ 0.2 MB
@@ -152,7 +153,7 @@ def _wrong_shape(m: fragment_pb2.TrajectoryFragment) -> None:
 def test_malformed_fragments_get_invalid_argument(
     mutate: Callable[[fragment_pb2.TrajectoryFragment], None], field: str
 ) -> None:
-    service = _service(status_port=-1)
+    service = _service({"service.status_port": -1})
     client = LearnerClient(service.grpc_address)
     client.register("a0", "h", M, "i0")
     bad = _msg(1)
@@ -169,7 +170,9 @@ def test_malformed_fragments_get_invalid_argument(
 
 
 def test_rate_limit_per_actor() -> None:
-    service = _service(fragments_per_second=1.0, status_port=-1)  # burst of 2, then 1/s
+    service = _service(
+        {"service.max_fragments_per_second_per_actor": 1.0, "service.status_port": -1}
+    )  # burst of 2, then 1/s
     client = LearnerClient(service.grpc_address)
     client.register("a0", "h", M, "i0")
     with pytest.raises(grpc.RpcError) as info:

@@ -15,12 +15,13 @@ from prometheus_client.parser import text_string_to_metric_families
 
 from learner.service.client import LearnerClient
 from learner.service.codec import encode_fragment
-from learner.service.server import LearnerService, ServiceOptions
+from learner.service.server import LearnerService
 from learner.service.sink_core import SinkCore
 from learner.service.stats import STATUS_SCHEMA_VERSION
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.cli.main import main
 from physhsi.fragment import Fragment
+from tests.service_options import service_options
 
 OBS, AMP, T, M = 10, 16, 4, 2
 
@@ -45,7 +46,9 @@ class MetricsCore(SinkCore):
 @pytest.fixture
 def busy() -> Iterator[LearnerService]:
     core = MetricsCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 2 * T * M)
-    opts = ServiceOptions(obs_dim=OBS, amp_dim=AMP, fragments_per_second=0.0, max_policy_lag=100)
+    opts = service_options(
+        OBS, AMP, {"service.max_fragments_per_second_per_actor": 0.0, "ppo.max_policy_lag": 100}
+    )
     service = LearnerService(core, opts).start()
     client = LearnerClient(service.grpc_address)
     for actor in ("a0", "a1"):
@@ -121,9 +124,7 @@ def test_healthz_turns_503_when_the_training_loop_dies() -> None:
         def update(self) -> dict[str, float]:
             raise RuntimeError("boom")
 
-    service = LearnerService(
-        Broken({"w": np.zeros(2, np.float32)}, 1), ServiceOptions(obs_dim=OBS, amp_dim=AMP)
-    ).start()
+    service = LearnerService(Broken({"w": np.zeros(2, np.float32)}, 1), service_options(OBS, AMP)).start()
     assert _get(f"http://{service.status_address}/healthz")[0] == 200
     client = LearnerClient(service.grpc_address)
     client.register("a0", "h", M, "i0")

@@ -13,10 +13,11 @@ import pytest
 
 from learner.service.client import LearnerClient, LearnerRejected
 from learner.service.codec import encode_fragment
-from learner.service.server import LearnerService, ServiceOptions
+from learner.service.server import LearnerService
 from learner.service.sink_core import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.fragment import Fragment
+from tests.service_options import service_options
 
 OBS, AMP, T, M = 10, 16, 4, 2
 
@@ -25,9 +26,9 @@ def _core(batch_samples: int = 10**9, keep: int = 1000) -> SinkCore:
     return SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), batch_samples, keep=keep)
 
 
-def _service(core: SinkCore, **kw: object) -> LearnerService:
-    opts = ServiceOptions(obs_dim=OBS, amp_dim=AMP, status_port=-1, fragments_per_second=0.0, **kw)  # type: ignore[arg-type]
-    return LearnerService(core, opts).start()
+def _service(core: SinkCore, sets: dict[str, object] | None = None) -> LearnerService:
+    base: dict[str, object] = {"service.status_port": -1, "service.max_fragments_per_second_per_actor": 0.0}
+    return LearnerService(core, service_options(OBS, AMP, {**base, **(sets or {})})).start()
 
 
 def _frag(seq: int, version: int = 0, actor: str = "a0", inc: str = "i0") -> Fragment:
@@ -88,7 +89,9 @@ class GatedCore(SinkCore):
 
 def test_backpressure_caps_unacked_fragments_at_k() -> None:
     core, k, queue_size, total = GatedCore(), 3, 2, 14
-    service = _service(core, queue_size=queue_size, max_unacked=k)
+    service = _service(
+        core, {"service.ingest_queue_fragments": queue_size, "actors.max_unacked_fragments": k}
+    )
     client = LearnerClient(service.grpc_address)
     client.register("a0", "h", M, "i0")
     stream = client.fragment_stream(max_unacked=k)
@@ -132,7 +135,7 @@ def test_duplicates_are_acked_but_ignored(svc: tuple[LearnerService, SinkCore, L
 def test_stale_and_future_versions_are_dropped_and_counted() -> None:
     core = _core()
     core.version = 10  # the learner is at version 10; max_policy_lag = 4
-    service = _service(core, max_policy_lag=4)
+    service = _service(core, {"ppo.max_policy_lag": 4})
     client = LearnerClient(service.grpc_address)
     client.register("a0", "h", M, "i0")
     stream = client.fragment_stream(max_unacked=1)
@@ -199,7 +202,9 @@ def test_resend_after_learner_restart_loses_nothing() -> None:
     assert stream.flush(timeout=10)
     service_a.stop()
     core_b = _core()
-    service_b = _service(core_b, grpc_port=port)  # a fresh learner on the same address, knowing nobody
+    service_b = _service(
+        core_b, {"service.grpc_port": port}
+    )  # a fresh learner on the same address, knowing nobody
     for i in range(3, 6):
         stream.send(_frag(i), timeout=20)
     assert stream.flush(timeout=20)

@@ -11,19 +11,21 @@ from redis_server import RedisServer, redis_server  # noqa: F401  (fixture)
 
 from learner.service.client import LearnerClient
 from learner.service.codec import encode_fragment
-from learner.service.server import LearnerService, ServiceOptions
+from learner.service.server import LearnerService
 from learner.service.sink_core import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from learner.service.weights_redis import RedisWeightSink, RedisWeightSource, redis_client
+from tests.service_options import service_options
 
 OBS, AMP, T, M = 10, 16, 4, 2
 ARRAYS = mlp_arrays(np.random.default_rng(0), OBS, (8,), 28)
 
 
-def _service(redis_url: str = "", **kw: object) -> tuple[LearnerService, SinkCore]:
+def _service(redis_url: str = "") -> tuple[LearnerService, SinkCore]:
     core = SinkCore(ARRAYS, T * M)  # every fragment completes a batch: one new version per fragment
-    opts = ServiceOptions(obs_dim=OBS, amp_dim=AMP, status_port=-1, fragments_per_second=0.0,
-                          redis_url=redis_url, redis_prefix="t", max_policy_lag=1000, **kw)  # type: ignore[arg-type]  # fmt: skip
+    sets = {"service.status_port": -1, "service.max_fragments_per_second_per_actor": 0.0,
+            "service.redis_url": redis_url, "service.redis_prefix": "t", "ppo.max_policy_lag": 1000}  # fmt: skip
+    opts = service_options(OBS, AMP, sets)
     return LearnerService(core, opts).start(), core
 
 

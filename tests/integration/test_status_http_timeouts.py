@@ -17,11 +17,12 @@ import numpy as np
 import pytest
 from train_support import wait_for
 
-from learner.service.server import LearnerService, ServiceOptions
+from learner.service.server import LearnerService
 from learner.service.sink_core import SinkCore
 from learner.service.status_http import StatusHTTPServer
 from learner.service.synthetic import mlp_arrays
 from physhsi.config import load_config
+from tests.service_options import service_options
 
 TIMEOUT_S = 0.6
 CAP = 4  # max_connections of the cap tests
@@ -144,7 +145,7 @@ def test_connections_beyond_the_cap_are_refused_and_a_freed_slot_serves_healthz(
 
 def test_the_cap_comes_from_the_config() -> None:
     cfg = load_config(None, ["service.status_max_connections=3"])
-    opts = ServiceOptions.from_config(cfg, 4, 4, grpc_port=0, status_port=0)
+    opts = service_options(4, 4, cfg=cfg)  # cfg's sections, with free ports
     core = SinkCore(mlp_arrays(np.random.default_rng(0), 4, (8,), 28), 10**9)
     service = LearnerService(core, opts).start()
     held = [socket.create_connection(("127.0.0.1", service.status_port), timeout=5) for _ in range(3)]

@@ -138,4 +138,4 @@ def test_ppo_learns_point_mass_reaching() -> None:
     # Heading to the goal at unit speed scores about -5 here, standing still about -22 (seed 99).
     assert after > -9.0, (before, after, metrics)
     assert after > before + 10.0
-    assert metrics["version"] == 40.0 and metrics["dropped_stale"] == 0.0
+    assert metrics["version"] == 40.0 and metrics["updates"] == 40.0

@@ -20,11 +20,11 @@ from hypothesis import strategies as st
 from learner.service.codec import EPISODE_TENSORS, decode_fragment, encode_fragment, encode_tensor
 from learner.service.control import ControlState
 from learner.service.ids import MAX_ID_CHARS
-from learner.service.ingest import MAX_SEQ, SEEN_WINDOW, IngestLimits, IngestPipeline
+from learner.service.ingest import MAX_SEQ, SEEN_WINDOW, FragmentDims, IngestLimits, IngestPipeline
 from learner.service.stats import StatusTracker
 from learner.service.synthetic import synthetic_fragment
+from physhsi.config import ServiceConfig
 from physhsi.errors import DataError
-from physhsi.fragment import ValueBounds
 from physhsi.models import RunningNorm
 from protos.physhsi.v1 import fragment_pb2
 
@@ -148,8 +148,11 @@ class IngestSide:
     def __init__(self, window: int = SEEN_WINDOW) -> None:
         self.control = ControlState(1, max_registered=8)
         self.tracker = StatusTracker()
-        limits = IngestLimits(OBS, AMP, fragments_per_second=0.0, seq_window=window)
-        self.pipeline = IngestPipeline(limits, self.control, self.tracker, lambda: 0, queue_size=64)
+        service = ServiceConfig(
+            max_fragments_per_second_per_actor=0.0, seq_window=window, ingest_queue_fragments=64
+        )
+        limits = IngestLimits(FragmentDims(OBS, AMP), service)
+        self.pipeline = IngestPipeline(limits, self.control, self.tracker, lambda: 0)
         self.norm = RunningNorm(OBS)
         self.control.register("a0", "h", M, "i0")
 
@@ -244,7 +247,7 @@ def test_the_decoder_refuses_extreme_values_and_bad_shapes(mutate: Mutation) -> 
 def test_the_same_values_within_the_bounds_are_accepted(mutate: Mutation) -> None:
     """Controls the property above: the probes do see a change when a fragment is accepted."""
     learner = IngestSide()
-    learner.pipeline.limits = IngestLimits(OBS, AMP, fragments_per_second=0.0, bounds=_unbounded())
+    learner.pipeline.limits = IngestLimits(FragmentDims(OBS, AMP), _unbounded())
     before = learner.snapshot()
     msg = _msg(0)
     mutate(msg)
@@ -253,6 +256,9 @@ def test_the_same_values_within_the_bounds_are_accepted(mutate: Mutation) -> Non
     assert torch.all(learner.norm.mean.abs() <= 1e6)  # the normalizer clips what got through
 
 
-def _unbounded() -> ValueBounds:
+def _unbounded() -> ServiceConfig:
     big = 3.5e38  # above float32's largest finite value: nothing finite is out of bounds
-    return ValueBounds(obs=big, amp_obs=big, action=big, logp=big, reward=big, episode_return=big)
+    return ServiceConfig(
+        max_fragments_per_second_per_actor=0.0, max_abs_obs=big, max_abs_amp_obs=big, max_abs_action=big,
+        max_abs_logp=big, max_abs_reward=big, max_abs_episode_return=big, ingest_queue_fragments=64,
+    )  # fmt: skip

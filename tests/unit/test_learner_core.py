@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from pathlib import Path
 
@@ -141,19 +140,18 @@ def test_update_contract_and_metrics() -> None:
     assert len(learner.replay) == 64 and not learner.ready()
 
 
-def test_stale_duplicate_and_future_fragments_are_dropped_and_counted() -> None:
+def test_the_core_trains_what_it_is_given_and_refuses_a_future_version() -> None:
+    """Admission (dedupe, staleness, value bounds) is the service's; the core counts and asserts only."""
     learner = new_learner()
     train(learner, 3)  # version 3, seqs 0..5 used
-    assert not learner.ingest(make_fragment(learner, seq=6, seed=5, version=0))  # lag 3 > max 2
-    assert learner.counters["dropped_stale"] == 1
-    assert learner.ingest(make_fragment(learner, seq=7, seed=6, version=1))  # lag 2 is allowed
-    assert not learner.ingest(make_fragment(learner, seq=7, seed=6))  # resend of seq 7
-    assert learner.counters["dropped_duplicate"] == 1
-    assert not learner.ingest(make_fragment(learner, seq=8, seed=7, version=9))
-    assert learner.counters["dropped_future"] == 1
-    assert learner.ingest(make_fragment(learner, seq=0, seed=8, actor="a1"))  # another actor's seq space
+    assert learner.ingest(make_fragment(learner, seq=6, seed=5, version=0))  # lag 3: the service's call
+    assert learner.ingest(make_fragment(learner, seq=6, seed=5))  # a repeated seq: the service dedupes
+    with pytest.raises(DataError, match=r"'policy_version': 9 is ahead of the learner's version 3"):
+        learner.ingest(make_fragment(learner, seq=8, seed=7, version=9))  # never passes admission
     assert learner.pending_samples == 64
-    assert learner.counters["samples_received"] == 6 * 32 + 5 * 32
+    assert learner.counters["samples_received"] == 6 * 32 + 2 * 32
+    assert learner.counters["fragments_received"] == 8
+    assert not any(key.startswith("dropped_") for key in learner.counters)
 
 
 def test_bad_fragment_and_bad_demo_sampler_raise_data_error() -> None:
@@ -275,16 +273,16 @@ def test_update_reports_episode_length_fall_rate_and_explained_variance() -> Non
     assert "fall_rate" not in later and "episode_length" not in later and "explained_variance" in later
 
 
-def test_ingest_applies_the_configured_value_bounds() -> None:
+def test_value_bounds_are_the_services_rule_not_the_cores() -> None:
     cfg = tiny_config()
-    default = new_learner(cfg)
-    wide = new_learner(dataclasses.replace(cfg, service=dataclasses.replace(cfg.service, max_abs_obs=5e4)))
-    frag = make_fragment(default, seq=0, seed=0)
-    frag.obs[0, 0, 0] = 2e4  # finite, over the default 1e4 bound
-    with pytest.raises(DataError, match=r"'obs'.*exceeds the limit 10000"):
-        default.ingest(frag)
-    assert default.counters["fragments_received"] == 0
-    assert wide.ingest(frag)  # service.max_abs_obs=5e4: the core agrees with the service
+    learner = new_learner(cfg)
+    frag = make_fragment(learner, seq=0, seed=0)
+    frag.obs[0, 0, 0] = 2e4  # finite, over the default service.max_abs_obs=1e4 (the service rejects it)
+    assert learner.ingest(frag)  # the core does not re-judge what the service admitted
+    frag.obs[0, 0, 0] = np.nan
+    with pytest.raises(DataError, match=r"'obs'.*NaN"):  # but asserts what training needs
+        learner.ingest(frag)
+    assert learner.counters["fragments_received"] == 1
 
 
 def test_resume_falls_back_past_a_torn_newest_checkpoint(

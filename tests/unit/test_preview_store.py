@@ -76,12 +76,13 @@ def test_reopening_a_fuller_directory_prunes_to_keep(tmp_path: Path) -> None:
 
 
 def test_the_folder_is_made_by_the_first_add_not_before(tmp_path: Path) -> None:
-    from learner.service.server import LearnerService, ServiceOptions
+    from learner.service.server import LearnerService
     from learner.service.sink_core import SinkCore
     from learner.service.synthetic import mlp_arrays
+    from tests.service_options import service_options
 
     core = SinkCore(mlp_arrays(np.random.default_rng(0), 6, (4,), 28), 1 << 30)
-    service = LearnerService(core, ServiceOptions(obs_dim=6, amp_dim=8, run_dir=str(tmp_path / "run")))
+    service = LearnerService(core, service_options(6, 8, {"learner.run_dir": str(tmp_path / "run")}))
     root = tmp_path / "run" / "previews"
     assert service.previews.list() == [] and not root.exists()  # a run without --eval-every: no empty folder
     service.previews.add(_clip(0), weight_version=3)
