@@ -41,7 +41,7 @@ class SinkCore:
         self.fragments: list[Fragment] = []  # the first `keep` fragments, for tests
 
     def ingest(self, fragment: Fragment) -> bool:
-        """Returns True: the fragment's samples count towards the next update (no policy-lag filter here)."""
+        """Returns True: the fragment's samples count towards the next update (admission is the service's)."""
         with self._lock:
             self.pending_samples += fragment.num_samples
             self.counters["samples_received"] += fragment.num_samples

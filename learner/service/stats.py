@@ -182,7 +182,8 @@ class StatusTracker:
                 a.last_reject = reason[:200]
 
     def core_dropped(self) -> None:
-        """Counts a fragment the core refused in `ingest` (its own lag/duplicate filter)."""
+        """Counts an accepted fragment that was not trained: too stale by the time it left the queue, or
+        refused by the core's `ingest`."""
         with self.lock:
             self.totals.core_dropped += 1
 

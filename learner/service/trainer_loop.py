@@ -94,9 +94,7 @@ class TrainingLoop:
     def _ingest(self, frag: Fragment) -> None:
         try:
             ok = self.core.ingest(frag)
-        except (
-            DataError
-        ) as exc:  # the service validated already; a core-specific check still must not kill us
+        except DataError as exc:  # the service admitted it; a core's assertion still must not kill us
             self.tracker.dropped(frag.actor_id, "rejected", str(exc))
             return
         if not ok:
