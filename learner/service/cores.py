@@ -2,7 +2,7 @@
 
 The env package owns the observation layout; the service asks it through `physhsi.envs.observation_dims`
 and the AMP demo source through `physhsi.envs.demo_sampler` when those exist, else explicit dims
-(`--obs-dim/--amp-dim` or `service.obs_dim/amp_dim`) are required.
+(`physhsi learner --obs-dim/--amp-dim`) are required.
 """
 
 from __future__ import annotations
@@ -34,9 +34,8 @@ def _env_hook(name: str) -> Any:
 
 
 def resolve_dims(cfg: Config, obs_dim: int | None = None, amp_dim: int | None = None) -> tuple[int, int]:
-    """Returns (obs_dim, amp_dim): CLI values, else config, else `physhsi.envs.observation_dims(cfg)`."""
-    obs = obs_dim or cfg.service.obs_dim
-    amp = amp_dim or cfg.service.amp_dim
+    """Returns (obs_dim, amp_dim): the CLI values, else `physhsi.envs.observation_dims(cfg)`."""
+    obs, amp = obs_dim or 0, amp_dim or 0
     if obs > 0 and amp > 0:
         return obs, amp
     hook = _env_hook("observation_dims")
@@ -44,8 +43,8 @@ def resolve_dims(cfg: Config, obs_dim: int | None = None, amp_dim: int | None = 
         env_obs, env_amp = hook(cfg)
         return obs or int(env_obs), amp or int(env_amp)
     raise ConfigError(
-        "service.obs_dim/amp_dim: unknown (physhsi.envs.observation_dims is not available); "
-        "pass --obs-dim and --amp-dim or set them in the config"
+        "observation sizes unknown (physhsi.envs.observation_dims is not available); "
+        "pass --obs-dim and --amp-dim"
     )
 
 

@@ -116,8 +116,6 @@ RULES: tuple[Rule, ...] = _rules(
         "service.max_fragments_per_second_per_actor": at_least(0),  # 0 = no rate limit
         "service.grpc_workers": at_least(1),
         "service.ingest_queue_fragments": at_least(1),
-        "service.obs_dim": at_least(0),
-        "service.amp_dim": at_least(0),
         "service.max_abs_obs": above(0),
         "service.max_abs_amp_obs": above(0),
         "service.max_abs_action": above(0),

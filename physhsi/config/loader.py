@@ -82,6 +82,23 @@ def _coerce(tp: Any, value: Any, where: str) -> Any:
     return _coerce_scalar(tp, value, where)
 
 
+# Keys that were removed from the schema -> why. Saved configs and checkpoints still hold them at their old
+# default (0), which is dropped; any other value is refused with the reason.
+RETIRED: dict[str, str] = {
+    "service.obs_dim": "the observation sizes come from physhsi.envs (or `physhsi learner --obs-dim/--amp-dim`)",
+    "service.amp_dim": "the observation sizes come from physhsi.envs (or `physhsi learner --obs-dim/--amp-dim`)",
+}
+
+
+def _retired(path: str, value: Any) -> bool:
+    """Returns True when `path` is a retired key at its old default (to drop); raises ConfigError if set."""
+    if path not in RETIRED:
+        return False
+    if value in (0, None):
+        return True
+    raise ConfigError(f"config key '{path}' was removed: {RETIRED[path]}")
+
+
 def build(cls: type[T], data: Mapping[str, Any], where: str = "") -> T:
     """Returns an instance of dataclass `cls` from defaults overridden by `data` (nested mappings)."""
     hints = typing.get_type_hints(cls)
@@ -89,6 +106,8 @@ def build(cls: type[T], data: Mapping[str, Any], where: str = "") -> T:
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
         path = f"{where}.{key}" if where else str(key)
+        if _retired(path, value):
+            continue
         if key not in names:
             valid = ", ".join(sorted(names))
             raise ConfigError(f"unknown config key '{path}' (valid keys here: {valid})")

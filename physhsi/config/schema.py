@@ -228,8 +228,6 @@ class ServiceConfig:
         "streams get their own threads on top: 2 x actors.max_actors + a few for Health.Watch",
     )
     ingest_queue_fragments: int = opt(8, "accepted-but-untrained fragments before acks are withheld")
-    obs_dim: int = opt(0, "0 = from physhsi.envs; set when serving without the env package")
-    amp_dim: int = opt(0, "0 = from physhsi.envs")
     max_abs_obs: float = opt(
         1e4,
         "input limit of obs and timeout_obs (docs/deploy.md, 'Input limits'): a fragment with any |value| "

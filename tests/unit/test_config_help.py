@@ -1,14 +1,17 @@
-"""Every config key documents itself: help text as dataclass field metadata, printed by the CLI."""
+"""Every config key documents itself: help text as dataclass field metadata, printed by the CLI; retired
+keys of saved configs still load."""
 
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import pytest
 
 from physhsi.cli.main import main
-from physhsi.config import Config
+from physhsi.config import Config, load_config
 from physhsi.config.describe import field_docs, section_docs
+from physhsi.errors import ConfigError
 
 
 def test_every_schema_field_has_help_text() -> None:
@@ -27,3 +30,12 @@ def test_config_show_help_fields_prints_a_known_fields_help(capsys: pytest.Captu
     at = out.index("ppo.max_policy_lag: int = 7")  # the resolved value, not only the default
     assert "dropped as stale" in out[at + 1]
     assert out[at + 1].startswith("    ")
+
+
+def test_retired_keys_of_saved_configs_load_but_cannot_be_set(tmp_path: Path) -> None:
+    saved = tmp_path / "config.yaml"  # a config saved before service.obs_dim/amp_dim were removed
+    saved.write_text("service:\n  obs_dim: 0\n  amp_dim: 0\n  grpc_port: 0\n")
+    assert load_config(saved).service.grpc_port == 0
+    with pytest.raises(ConfigError, match=r"'service.obs_dim' was removed: .*physhsi.envs"):
+        load_config(None, ["service.obs_dim=154"])
+    assert "service.obs_dim" not in {d.key for d in field_docs()}
