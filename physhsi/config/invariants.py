@@ -107,6 +107,9 @@ RULES: tuple[Rule, ...] = _rules(
         "actors.heartbeat_seconds": above(0),
         "actors.stale_after_seconds": above(0),
         "actors.expire_after_seconds": at_least(0),
+        "scene.train_instances": at_least(0),
+        "scene.test_sit_instances": at_least(0),
+        "scene.test_lie_instances": at_least(0),
         "learner.checkpoint_every_updates": at_least(0),
         "learner.keep_checkpoints": at_least(1),
         "learner.torch_threads": at_least(0),
@@ -155,6 +158,14 @@ def _cross_rules(cfg: Config) -> list[tuple[bool, str]]:
             f"actors.num_actors = {actors.num_actors} must be <= actors.max_actors = {actors.max_actors}",
         ),
         (cfg.learner.device in ("cpu", "cuda"), "learner.device must be 'cpu' or 'cuda'"),
+        (
+            cfg.task.name.startswith("carry") or cfg.scene.train_instances >= 1,
+            f"scene.train_instances = {cfg.scene.train_instances} must be >= 1 for task {cfg.task.name!r}",
+        ),
+        (
+            all(math.isfinite(v) and v > 0 for v in cfg.scene.box_size),
+            f"scene.box_size = {list(cfg.scene.box_size)}: need three positive extents in metres",
+        ),
         (
             cfg.motion.locomotion_goal in ("ahead", "random"),
             f"motion.locomotion_goal = {cfg.motion.locomotion_goal!r} must be 'ahead' or 'random'",

@@ -98,6 +98,12 @@ def test_inconsistent_values_rejected() -> None:
         load_config(overrides=["env.sim_hz=100"])
     with pytest.raises(ConfigError, match=r"learner\.device"):
         load_config(overrides=["learner.device=tpu"])
+    # scene rules the env package used to be the first to notice (physhsi/envs/objects.py, families.make_box)
+    with pytest.raises(ConfigError, match=r"scene\.train_instances = 0 must be >= 1 for task 'sit'"):
+        load_config(overrides=["scene.train_instances=0"])
+    assert load_config(overrides=["scene.train_instances=0", "task.name=carry"]).scene.train_instances == 0
+    with pytest.raises(ConfigError, match=r"scene\.box_size = \[0\.5, 0\.0, 0\.3\]: need three positive"):
+        load_config(overrides=["scene.box_size=[0.5, 0, 0.3]"])
 
 
 @pytest.mark.parametrize(
