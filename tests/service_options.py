@@ -21,7 +21,7 @@ TEST_DEFAULTS: dict[str, object] = {
 }
 
 
-def test_config(sets: Mapping[str, object] | None = None, cfg: Config | None = None) -> Config:
+def config_for_tests(sets: Mapping[str, object] | None = None, cfg: Config | None = None) -> Config:
     """Returns `cfg` (default: the defaults) with TEST_DEFAULTS, then `sets`, applied (not validated)."""
     data = to_dict(cfg if cfg is not None else Config())
     for key, value in {**TEST_DEFAULTS, **dict(sets or {})}.items():
@@ -33,5 +33,5 @@ def test_config(sets: Mapping[str, object] | None = None, cfg: Config | None = N
 def service_options(
     obs_dim: int, amp_dim: int, sets: Mapping[str, object] | None = None, cfg: Config | None = None
 ) -> ServiceOptions:
-    """Returns the options of `test_config(sets, cfg)` for fragments of these dims."""
-    return ServiceOptions.from_config(test_config(sets, cfg), obs_dim, amp_dim)
+    """Returns the options of `config_for_tests(sets, cfg)` for fragments of these dims."""
+    return ServiceOptions.from_config(config_for_tests(sets, cfg), obs_dim, amp_dim)
