@@ -193,11 +193,13 @@ def run_plan(cfg: Config, seconds: float) -> list[Window]:
     from actors.worker import WorkerOptions
     from learner.service.cores import resolve_dims
     from learner.service.server import LearnerService, ServiceOptions
+    from physhsi.config.loader import with_values
 
     learner = build_core(cfg, "train")  # built up front: its set-up (demo clips) stays out of the windows
     core = LagCore(build_core(cfg, "sink"), "sink")
     obs_dim, amp_dim = resolve_dims(cfg)
-    opts = ServiceOptions.from_config(cfg, obs_dim, amp_dim, status_port=-1, run_dir="", checkpoint_every=0)
+    quiet = {"service.status_port": -1, "learner.run_dir": "", "learner.checkpoint_every_updates": 0}
+    opts = ServiceOptions.from_config(with_values(cfg, quiet), obs_dim, amp_dim)
     service = LearnerService(core, opts).start()
     worker = WorkerOptions(learner=service.grpc_address, token=cfg.service.token)
     pool = ActorPool(RolloutActor, (cfg, worker), name_prefix="bench")

@@ -202,20 +202,19 @@ def run_plan(
 ) -> tuple[list[dict[str, Any]], str]:
     """Starts the service and 4 senders, measures each (core, senders) of PLAN; returns (rows, layout)."""
     from learner.service.server import LearnerService, ServiceOptions
+    from physhsi.config.loader import with_values
 
     learner_cpus, send_cpus = _layout(sender_cpus)
     layout = f"learner on CPUs {_pin(learner_cpus)}, senders on {','.join(map(str, send_cpus)) or 'any'}"
     learner = build_core(cfg, "train")  # built up front: its set-up (demo clips) stays out of the windows
     core = LagCore(build_core(cfg, "sink"), "sink")
-    opts = ServiceOptions.from_config(
-        cfg,
-        shapes.obs_dim,
-        shapes.amp_dim,
-        status_port=-1,
-        run_dir="",
-        checkpoint_every=0,
-        fragments_per_second=0.0,
-    )
+    quiet = {
+        "service.status_port": -1,
+        "learner.run_dir": "",
+        "learner.checkpoint_every_updates": 0,
+        "service.max_fragments_per_second_per_actor": 0.0,  # the per-actor cap would bound the senders
+    }
+    opts = ServiceOptions.from_config(with_values(cfg, quiet), shapes.obs_dim, shapes.amp_dim)
     service = LearnerService(core, opts).start()
     senders, rows = None, []
     try:

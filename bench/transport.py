@@ -35,6 +35,8 @@ from learner.service.sink_core import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from learner.service.weights import GrpcWeightSource, WeightSource
 from learner.service.weights_redis import RedisWeightSink, RedisWeightSource, redis_client
+from physhsi.config import Config
+from physhsi.config.loader import with_values
 
 OBS, AMP, T, M = 150, 228, 32, 16
 
@@ -86,12 +88,17 @@ def _client_proc(target: str, actor: str, seconds: float, out: mp.Queue, ready: 
     client.close()
 
 
+def _options(values: dict[str, object]) -> ServiceOptions:
+    """Returns service options for OBS/AMP fragments: any free gRPC port, no HTTP server, no run dir."""
+    quiet = {"service.grpc_port": 0, "service.status_port": -1, "learner.run_dir": ""}
+    cfg = with_values(Config(), {**quiet, "learner.checkpoint_every_updates": 0, **values})
+    return ServiceOptions.from_config(cfg, OBS, AMP)
+
+
 def streaming(clients: int, seconds: float) -> dict[str, float]:
     """Returns fragments/s and bytes/s of `clients` spawned client processes into one learner."""
     core = SinkCore({"w": np.zeros(1, np.float32)}, 10**12)
-    opts = ServiceOptions(
-        obs_dim=OBS, amp_dim=AMP, status_port=-1, fragments_per_second=0.0, max_policy_lag=10**6
-    )
+    opts = _options({"service.max_fragments_per_second_per_actor": 0.0, "ppo.max_policy_lag": 10**6})
     service = LearnerService(core, opts).start()
     ctx = mp.get_context("spawn")
     out: mp.Queue = ctx.Queue()
@@ -147,7 +154,7 @@ def _latency(sources: list[WeightSource], publish, rounds: int) -> list[float]: 
 def grpc_broadcast(subscribers: int, rounds: int, arrays: dict[str, np.ndarray]) -> list[float]:
     """Returns per-round worst latencies over the learner's SubscribeWeights stream."""
     core = SinkCore(arrays, 10**12)
-    opts = ServiceOptions(obs_dim=OBS, amp_dim=AMP, status_port=-1, workers=subscribers + 8)
+    opts = _options({"service.grpc_workers": subscribers + 8})
     service = LearnerService(core, opts).start()
     client = LearnerClient(service.grpc_address)
     sources: list[WeightSource] = [GrpcWeightSource(client.channel, f"s{i}") for i in range(subscribers)]

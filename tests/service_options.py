@@ -10,8 +10,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from learner.service.server import ServiceOptions
-from physhsi.config import Config, to_dict
-from physhsi.config.loader import build
+from physhsi.config import Config
+from physhsi.config.loader import with_values
 
 TEST_DEFAULTS: dict[str, object] = {
     "service.grpc_port": 0,
@@ -23,11 +23,7 @@ TEST_DEFAULTS: dict[str, object] = {
 
 def config_for_tests(sets: Mapping[str, object] | None = None, cfg: Config | None = None) -> Config:
     """Returns `cfg` (default: the defaults) with TEST_DEFAULTS, then `sets`, applied (not validated)."""
-    data = to_dict(cfg if cfg is not None else Config())
-    for key, value in {**TEST_DEFAULTS, **dict(sets or {})}.items():
-        section, name = key.split(".")
-        data[section][name] = value
-    return build(Config, data)
+    return with_values(cfg if cfg is not None else Config(), {**TEST_DEFAULTS, **dict(sets or {})})
 
 
 def service_options(

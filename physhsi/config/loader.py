@@ -152,6 +152,19 @@ def parse_set(item: str) -> dict[str, Any]:
     return nested
 
 
+def with_values(cfg: Config, values: Mapping[str, Any]) -> Config:
+    """Returns `cfg` with the dotted keys of `values` replaced (e.g. {"service.grpc_port": 0}), type-checked
+    like a config file's keys but not validated against the invariants (tests and benchmarks use values,
+    such as status_port -1 = no HTTP server, that a run may not)."""
+    data = to_dict(cfg)
+    for key, value in values.items():
+        section, _, name = key.partition(".")
+        if section not in data or name not in data[section]:
+            raise ConfigError(f"{key}: unknown config key")
+        data[section][name] = value
+    return build(Config, data)
+
+
 def _read_yaml(path: Path) -> dict[str, Any]:
     try:
         text = path.read_text()

@@ -39,3 +39,19 @@ def test_retired_keys_of_saved_configs_load_but_cannot_be_set(tmp_path: Path) ->
     with pytest.raises(ConfigError, match=r"'service.obs_dim' was removed: .*physhsi.envs"):
         load_config(None, ["service.obs_dim=154"])
     assert "service.obs_dim" not in {d.key for d in field_docs()}
+
+
+def test_with_values_replaces_dotted_keys_and_names_an_unknown_one() -> None:
+    import pytest
+
+    from physhsi.config import Config
+    from physhsi.config.loader import with_values
+    from physhsi.errors import ConfigError
+
+    cfg = with_values(Config(), {"service.grpc_port": 0, "ppo.max_policy_lag": 7})
+    assert (cfg.service.grpc_port, cfg.ppo.max_policy_lag) == (0, 7)
+    assert cfg.env == Config().env
+    with pytest.raises(ConfigError, match=r"service\.grpc_prot: unknown config key"):
+        with_values(Config(), {"service.grpc_prot": 0})
+    with pytest.raises(ConfigError):
+        with_values(Config(), {"service.grpc_port": "many"})  # type-checked like a file's value
