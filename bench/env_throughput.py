@@ -3,8 +3,10 @@
 Usage: .venv/bin/python bench/env_throughput.py [--quick] [--task sit] [--profile]
 For M = 1, 16, 64 envs it times `VecEnv.step` (standing-pose actions, so episodes run to their time limit)
 and, in the same run, bare `mj_step` loops: on one private copy of the same scene template ("1-data") and
-round-robin over the env's own M models/datas ("M-data", same cache footprint). Ratios are
-our_step_time / (substeps * raw_step_time); everything runs on one core. It also times resets:
+round-robin over the env's own M models/datas ("M-data", same cache footprint). The three are timed in 10
+alternating slices and each ratio our_step_time / (substeps * raw_step_time) is the median of the slices'
+ratios (the range shows their spread), so a load change mid-run moves numerator and denominator alike.
+Everything runs on one core. It also times resets:
 a warm reset (in-place rescale + placement + mj_forward) against compiling the scene from XML.
 """
 
@@ -27,46 +29,68 @@ from physhsi.envs.scene_model import build_template
 from physhsi.humanoid import constants as C
 
 
-def raw_step_seconds(env: object, steps: int) -> float:
-    """Returns seconds per mj_step of a bare loop on a private copy of env's first scene (standing PD)."""
-    core = env.cores[0]  # type: ignore[attr-defined]
-    model = core.templates[0].private_model()
-    data = mujoco.MjData(model)
-    data.qpos[:] = core.data.qpos
-    data.ctrl[:] = 0.0
-    mujoco.mj_forward(model, data)
+class RawLoops:
+    """Bare mj_step loops beside a vector env: on a private copy of its first scene ("1-data", standing PD)
+    and round-robin over the env's own M (model, data) pairs ("M-data": the same cache footprint as the
+    env, so the gap to the env step is the Python / compiled-kernel overhead alone)."""
+
+    def __init__(self, env: Any) -> None:
+        self.env = env
+        core = env.cores[0]
+        self.model = core.templates[0].private_model()
+        self.data = mujoco.MjData(self.model)
+        self.data.qpos[:] = core.data.qpos
+        self.data.ctrl[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    def one_data(self, steps: int) -> float:
+        """Returns seconds per mj_step of `steps` steps on the private copy."""
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            mujoco.mj_step(self.model, self.data)
+        return (time.perf_counter() - t0) / steps
+
+    def m_data(self, rounds: int) -> float:
+        """Returns seconds per mj_step of `rounds` passes of `substeps` steps over the env's M pairs."""
+        cores = self.env.cores
+        substeps = cores[0].substeps
+        t0 = time.perf_counter()
+        for _ in range(rounds):
+            for core in cores:
+                mujoco.mj_step(core.model, core.data, nstep=substeps)
+        return (time.perf_counter() - t0) / (rounds * len(cores) * substeps)
+
+
+def env_step_seconds(env: Any, steps: int) -> float:
+    """Returns seconds per env control step (per env) of `steps` VecEnv.step calls with standing actions."""
+    actions = np.tile(C.standing_action(), (env.num_envs, 1))
     t0 = time.perf_counter()
     for _ in range(steps):
-        mujoco.mj_step(model, data)
-    return (time.perf_counter() - t0) / steps
+        env.step(actions)
+    return (time.perf_counter() - t0) / (steps * env.num_envs)
 
 
-def raw_env_datas_seconds(env: object, rounds: int) -> float:
-    """Returns seconds per mj_step when stepping the env's own M (model, data) pairs round-robin.
-
-    Same memory footprint as the vector env (M private models), so the gap to `env_step_seconds` is
-    the Python / numpy overhead alone.
-    """
-    cores = env.cores  # type: ignore[attr-defined]
-    substeps = cores[0].substeps
-    t0 = time.perf_counter()
+def interleaved(env: Any, budget: int, rounds: int) -> dict[str, float]:
+    """Times the env and both raw loops in `rounds` alternating slices of ~budget / rounds env control steps
+    each, so a load change on the machine hits all three alike; returns the median seconds of each
+    ("ours" per env step, "raw"/"raw_m" per mj_step) and the median, min and max per-round ratios."""
+    m, substeps = env.num_envs, env.cores[0].substeps
+    env.reset()
+    loops = RawLoops(env)
+    env_step_seconds(env, 5)
+    per = max(1, budget // (rounds * m))  # vector steps per slice
+    rows = []
     for _ in range(rounds):
-        for core in cores:
-            mujoco.mj_step(core.model, core.data, nstep=substeps)
-    return (time.perf_counter() - t0) / (rounds * len(cores) * substeps)
-
-
-def env_step_seconds(env: object, steps: int) -> float:
-    """Returns seconds per env control step (per env) of VecEnv.step with standing actions."""
-    m = env.num_envs  # type: ignore[attr-defined]
-    actions = np.tile(C.standing_action(), (m, 1))
-    env.reset()  # type: ignore[attr-defined]
-    for _ in range(5):
-        env.step(actions)  # type: ignore[attr-defined]
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        env.step(actions)  # type: ignore[attr-defined]
-    return (time.perf_counter() - t0) / (steps * m)
+        ours = env_step_seconds(env, per)
+        raw = loops.one_data(per * m * substeps)
+        raw_m = loops.m_data(per)
+        rows.append((ours, raw, raw_m, ours / (substeps * raw), ours / (substeps * raw_m)))
+    cols = np.array(rows)
+    med = np.median(cols, axis=0)
+    return {
+        "ours": med[0], "raw": med[1], "raw_m": med[2], "r1": med[3], "rm": med[4],
+        "r1_lo": cols[:, 3].min(), "r1_hi": cols[:, 3].max(), "rm_lo": cols[:, 4].min(), "rm_hi": cols[:, 4].max(),
+    }  # fmt: skip
 
 
 def profile_parts(env: object, rounds: int) -> dict[str, float]:
@@ -126,14 +150,18 @@ def main() -> None:
     cfg = Config()
     budget = 3000 if args.quick else 12000  # env control steps per M
     print(f"task {args.task}, substeps {cfg.substeps}, physics dt {1 / cfg.env.sim_hz:.5f} s")
-    print(f"{'M':>4} {'env steps/s':>12} {'raw 1-data/s':>13} {'ratio':>6} {'raw M-data/s':>13} {'ratio':>6}")
+    print(
+        f"{'M':>4} {'env steps/s':>12} {'raw 1-data/s':>13} {'ratio':>6} {'(range)':>11} "
+        f"{'raw M-data/s':>13} {'ratio':>6} {'(range)':>11}"
+    )
     for m in (1, 16, 64):
         env = make_vec_env(args.task, cfg, num_envs=m, seed=0)
-        ours = env_step_seconds(env, max(20, budget // m))
-        raw = raw_step_seconds(env, 2000 if args.quick else 8000)
-        raw_m = raw_env_datas_seconds(env, max(5, budget // m))
-        r1, rm = ours / (cfg.substeps * raw), ours / (cfg.substeps * raw_m)
-        print(f"{m:>4} {1 / ours:>12.0f} {1 / raw:>13.0f} {r1:>6.2f} {1 / raw_m:>13.0f} {rm:>6.2f}")
+        r = interleaved(env, budget, rounds=10)
+        range1, range_m = f"{r['r1_lo']:.2f}-{r['r1_hi']:.2f}", f"{r['rm_lo']:.2f}-{r['rm_hi']:.2f}"
+        print(
+            f"{m:>4} {1 / r['ours']:>12.0f} {1 / r['raw']:>13.0f} {r['r1']:>6.2f} {range1:>11} "
+            f"{1 / r['raw_m']:>13.0f} {r['rm']:>6.2f} {range_m:>11}"
+        )
         if args.profile:
             parts = profile_parts(env, max(20, budget // (4 * m)))
             print("      " + ", ".join(f"{k} {v:.2f}" for k, v in parts.items()) + " (us per env)")
