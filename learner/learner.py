@@ -18,9 +18,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from learner.amp import disc_accuracy, disc_bce_loss, gradient_penalty, squared_weights, total_reward
 from learner.amp import style_reward as amp_style_reward
+from learner.amp import total_reward
 from learner.batch import Batch, amp_observations, build_batch, fragment_logp, observations
+from learner.fused import disc_loss, policy_value
 from learner.ppo import bounds_loss, normalize_advantages, ppo_clip_loss, value_loss
 from learner.replay import SampleBuffer
 from physhsi.config import Config
@@ -99,7 +100,12 @@ class Learner:
                 learn_std=cfg.ppo.learn_action_std,
                 init_action=_initial_action(cfg, action_dim),
             ).to(self.device)
-        self.optimizer = torch.optim.Adam(self.nets.parameters(), lr=cfg.ppo.learning_rate, eps=1e-8)
+        # The fused Adam kernel: one pass over all 2M parameters instead of ~10 tensor ops per parameter
+        # (12 -> 2 ms per step on the 2-core VM, about 8 % of a --quick update; same math to float rounding).
+        self._fused_adam = self.device.type in ("cpu", "cuda")
+        self.optimizer = torch.optim.Adam(
+            self.nets.parameters(), lr=cfg.ppo.learning_rate, eps=1e-8, fused=self._fused_adam
+        )
         self.rng = np.random.default_rng(derive_seed(cfg.learner.seed, "learner"))
         self.replay = SampleBuffer(cfg.amp.replay_size, amp_dim, cfg.amp.replay_keep_prob, self.device)
         self.demos = SampleBuffer(cfg.amp.demo_buffer_size, amp_dim, 1.0, self.device)
@@ -217,36 +223,41 @@ class Learner:
         adv = normalize_advantages(batch.advantages) if ppo.normalize_advantage else batch.advantages
         adv = adv * batch.is_weights
         target_v = self.nets.value_norm.normalize(batch.returns, clip=False)
+        # Every per-sample input of a PPO step in one [N, Do + A + 3] tensor: one gather per epoch, and each
+        # minibatch is a contiguous slice of it (not five small gathers per step).
+        packed = torch.cat([batch.obs, batch.actions, torch.stack([batch.old_logp, adv, target_v], 1)], 1)
         stats: dict[str, list[float]] = defaultdict(list)
         mb = min(ppo.minibatch_size, batch.size)
         for _ in range(ppo.epochs):
             self.demos.store(self._fetch_demos(self.cfg.amp.demo_batch_size), self.rng)
             perm = torch.from_numpy(self.rng.permutation(batch.size)).to(self.device)
+            shuffled = packed[perm]
             first = len(stats["approx_kl"])
             for start in range(0, batch.size - mb + 1, mb):  # drop a ragged tail: equal-size steps
-                self._train_minibatch(batch, adv, target_v, perm[start : start + mb], stats)
+                amp_rows = batch.amp_obs[perm[start : start + min(mb, self.cfg.amp.disc_minibatch_size)]]
+                self._train_minibatch(shuffled[start : start + mb], amp_rows, stats)
             lr = adapt_learning_rate(self.cfg, self.learning_rate, float(np.mean(stats["approx_kl"][first:])))
             for group in self.optimizer.param_groups:
                 group["lr"] = lr
         return stats
 
     def _train_minibatch(
-        self,
-        batch: Batch,
-        adv: torch.Tensor,
-        target_v: torch.Tensor,
-        idx: torch.Tensor,
-        stats: dict[str, list[float]],
+        self, rows: torch.Tensor, amp_rows: torch.Tensor, stats: dict[str, list[float]]
     ) -> None:
-        """One optimizer step on minibatch rows `idx` [B]; appends diagnostics to `stats`."""
+        """One optimizer step; appends diagnostics to `stats`.
+
+        rows [B, Do + A + 3]: obs, actions, old log-prob, weighted advantage, normalized value target;
+        amp_rows [b, Da]: the agent AMP observations of the first b <= B of those samples.
+        """
         cfg = self.cfg
-        obs = batch.obs[idx]
-        mean = self.nets.policy(obs)
-        logp = gaussian_logp(batch.actions[idx], mean, self.nets.policy.log_std)
-        pl = ppo_clip_loss(logp, batch.old_logp[idx], adv[idx], cfg.ppo.clip_ratio)
-        vl = value_loss(self.nets.value_normalized(obs), target_v[idx])
+        obs, actions, scalars = rows.split([self.obs_dim, self.action_dim, 3], 1)
+        old_logp, adv, target_v = scalars.unbind(1)
+        mean, pred_v = policy_value(self.nets, obs)
+        logp = gaussian_logp(actions, mean, self.nets.policy.log_std)
+        pl = ppo_clip_loss(logp, old_logp, adv, cfg.ppo.clip_ratio)
+        vl = value_loss(pred_v, target_v)
         bl = bounds_loss(mean)
-        disc_total, disc_stats = self._disc_loss(batch.amp_obs[idx[: cfg.amp.disc_minibatch_size]])
+        disc_total, disc_stats = self._disc_loss(amp_rows)
         loss = (
             pl.loss
             + cfg.ppo.critic_coef * vl
@@ -271,30 +282,9 @@ class Learner:
 
     def _disc_loss(self, agent_rows: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
         """Returns the discriminator loss (scalar) for agent rows [B, Da] + replay vs demo, and stats."""
-        amp = self.cfg.amp
-        n = len(agent_rows)
-        norm = self.nets.amp_norm
-        agent = norm.normalize(torch.cat([agent_rows, self.replay.sample(n, self.rng)]))
-        demo = norm.normalize(self.demos.sample(n, self.rng)).requires_grad_(True)
-        demo_logits = self.nets.disc_logits_normalized(demo)
-        agent_logits = self.nets.disc_logits_normalized(agent)
-        bce = disc_bce_loss(demo_logits, agent_logits)
-        gp = gradient_penalty(demo_logits, demo)
-        logit_reg = squared_weights([self.nets.disc_logit_layer()])
-        decay = squared_weights(self.nets.disc)
-        total = (
-            bce + amp.disc_grad_penalty * gp + amp.disc_logit_reg * logit_reg + amp.disc_weight_decay * decay
-        )
-        demo_acc, agent_acc = disc_accuracy(demo_logits.detach(), agent_logits.detach())
-        return total, {
-            "disc_loss": float(total.detach()),
-            "disc_bce": float(bce.detach()),
-            "disc_grad_penalty": float(gp.detach()),
-            "disc_demo_acc": demo_acc,
-            "disc_agent_acc": agent_acc,
-            "disc_demo_logit": float(demo_logits.detach().mean()),
-            "disc_agent_logit": float(agent_logits.detach().mean()),
-        }
+        replay = self.replay.sample(len(agent_rows), self.rng)  # before the demos: the RNG's draw order
+        demo = self.demos.sample(len(agent_rows), self.rng)
+        return disc_loss(self.nets, self.cfg.amp, demo, torch.cat([agent_rows, replay]))
 
     def _metrics(
         self, batch: Batch, frags: list[Fragment], stats: dict[str, list[float]]
@@ -384,7 +374,10 @@ class Learner:
             raise DataError(f"learner state: dims {state.get('dims')} do not match this learner's {dims}")
         try:
             self.nets.load_state_dict(state["nets"])
-            self.optimizer.load_state_dict(state["optimizer"])
+            # Saved groups carry their own `fused` flag (None before the fused kernel was used), and the
+            # loaded groups keep it: set it to this learner's first, which also puts `step` where it goes.
+            groups = [{**group, "fused": self._fused_adam} for group in state["optimizer"]["param_groups"]]
+            self.optimizer.load_state_dict({**state["optimizer"], "param_groups": groups})
         except (RuntimeError, ValueError, KeyError) as exc:
             raise DataError(f"learner state: network/optimizer tensors do not fit: {exc}") from None
         self.replay.load_state_dict(state["replay"])
