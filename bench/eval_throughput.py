@@ -1,6 +1,6 @@
 """Evaluation throughput: trial-steps/s of `runner.run_batch` for a batch of 1 vs larger batches (one process).
 
-Usage: .venv/bin/python bench/eval_throughput.py [--seconds 2] [--trials 32]
+Usage: .venv/bin/python bench/eval_throughput.py [--quick] [--seconds 2] [--trials 32]
 A standing-pose policy acts (it stays up for a while, so trials run many steps); the batch-1 run is the
 baseline measured in the same process, and the speedup of each batch size is reported against it.
 """
@@ -24,7 +24,10 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=2.0)
     ap.add_argument("--trials", type=int, default=32)
+    ap.add_argument("--quick", action="store_true", help="1 s trials, 16 of them (what `make bench` runs)")
     args = ap.parse_args()
+    if args.quick:
+        args.seconds, args.trials = 1.0, 16
     cfg = runner.eval_config(load_config(), "sit", args.seconds)
     task = get_task("sit")
     templates = runner.eval_templates(task, cfg, "test", runner.perturb_config("none"))
