@@ -165,23 +165,46 @@ def raw_state(
     [M, 34] (root angular velocity in the root frame, as MuJoCo's free joint), body_pos [M, 15, 3]."""
     key = np.empty((4, 3))
     for i in range(out.shape[0]):
-        q = qpos[i, 3:7]
-        ang = quat_rotate(q, qvel[i, 3], qvel[i, 4], qvel[i, 5])
-        for k in range(4):
-            for d in range(3):
-                key[k, d] = body_pos[i, _KEY_IDS[k], d]
-        state_row(
-            out[i],
-            qpos[i, 0:3],
-            q,
-            qvel[i, 0:3],
-            ang,
-            qpos[i, 7:35],
-            qvel[i, 6:34],
-            key,
-            obj_pos[i],
-            obj_quat[i],
-        )
+        raw_state_row(out[i], qpos[i], qvel[i], body_pos[i], obj_pos[i], obj_quat[i], key)
+
+
+@jit
+def raw_state_row(
+    out: np.ndarray,
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    body_pos: np.ndarray,
+    obj_pos: np.ndarray,
+    obj_quat: np.ndarray,
+    key: np.ndarray,
+) -> None:
+    """Writes the state of one `RawBatch` row (qpos [35], qvel [34], body_pos [15, 3], object pose) into
+    out[:114]; key [4, 3] is scratch space."""
+    q = qpos[3:7]
+    ang = quat_rotate(q, qvel[3], qvel[4], qvel[5])
+    for k in range(4):
+        for d in range(3):
+            key[k, d] = body_pos[_KEY_IDS[k], d]
+    state_row(out, qpos[0:3], q, qvel[0:3], ang, qpos[7:35], qvel[6:34], key, obj_pos, obj_quat)
+
+
+@jit
+def corner(
+    c: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.ndarray, k: int
+) -> tuple[float, float, float]:
+    """Returns world corner k (hi[d] where bit d of k is set) of box [lo, hi] [3] in the frame (c, q)."""
+    x = hi[0] if k & 1 else lo[0]
+    y = hi[1] if k & 2 else lo[1]
+    z = hi[2] if k & 4 else lo[2]
+    wx, wy, wz = quat_rotate(q, x, y, z)
+    return c[0] + wx, c[1] + wy, c[2] + wz
+
+
+@jit
+def center_of(c: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[float, float, float]:
+    """Returns the world centre of box [lo, hi] [3] given in the frame (c [3], q [4])."""
+    wx, wy, wz = quat_rotate(q, 0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2]))
+    return c[0] + wx, c[1] + wy, c[2] + wz
 
 
 @jit
@@ -192,20 +215,14 @@ def box_corners(
     [N, 3], quat [N, 4]); corner k takes hi[d] where bit d of k is set."""
     for i in range(out.shape[0]):
         for k in range(8):
-            x = hi[i, 0] if k & 1 else lo[i, 0]
-            y = hi[i, 1] if k & 2 else lo[i, 1]
-            z = hi[i, 2] if k & 4 else lo[i, 2]
-            wx, wy, wz = quat_rotate(quat[i], x, y, z)
-            out[i, k, 0], out[i, k, 1], out[i, k, 2] = center[i, 0] + wx, center[i, 1] + wy, center[i, 2] + wz
+            out[i, k, 0], out[i, k, 1], out[i, k, 2] = corner(center[i], quat[i], lo[i], hi[i], k)
 
 
 @jit
 def box_center(out: np.ndarray, center: np.ndarray, quat: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
     """Fills out [N, 3] with the world centres of boxes [lo, hi] [N, 3] in the frames (center, quat)."""
     for i in range(out.shape[0]):
-        mx, my, mz = 0.5 * (lo[i, 0] + hi[i, 0]), 0.5 * (lo[i, 1] + hi[i, 1]), 0.5 * (lo[i, 2] + hi[i, 2])
-        wx, wy, wz = quat_rotate(quat[i], mx, my, mz)
-        out[i, 0], out[i, 1], out[i, 2] = center[i, 0] + wx, center[i, 1] + wy, center[i, 2] + wz
+        out[i, 0], out[i, 1], out[i, 2] = center_of(center[i], quat[i], lo[i], hi[i])
 
 
 @jit
@@ -241,29 +258,3 @@ def rotate_rows(out: np.ndarray, quat: np.ndarray, vec: np.ndarray) -> None:
     """Fills out [N, 3] with vectors vec [N, 3] rotated by unit quaternions quat [N, 4] (local -> world)."""
     for i in range(out.shape[0]):
         out[i, 0], out[i, 1], out[i, 2] = quat_rotate(quat[i], vec[i, 0], vec[i, 1], vec[i, 2])
-
-
-@jit
-def fallen(body_pos: np.ndarray, ids: np.ndarray, height: float, elapsed: np.ndarray) -> np.ndarray:
-    """Returns bool [M]: a body in `ids` has its origin (body_pos [M, 15, 3], m) below `height`, from the
-    second control step on (elapsed [M] > 1)."""
-    out = np.zeros(body_pos.shape[0], np.bool_)
-    for i in range(body_pos.shape[0]):
-        if elapsed[i] > 1:
-            for b in ids:
-                if body_pos[i, b, 2] < height:
-                    out[i] = True
-                    break
-    return out
-
-
-@jit
-def exploded(qvel: np.ndarray, limit: float) -> np.ndarray:
-    """Returns bool [M]: some |qvel [M, D]| is above `limit` or not a number."""
-    out = np.zeros(qvel.shape[0], np.bool_)
-    for i in range(qvel.shape[0]):
-        for k in range(qvel.shape[1]):
-            if not abs(qvel[i, k]) <= limit:
-                out[i] = True
-                break
-    return out

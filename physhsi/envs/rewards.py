@@ -68,6 +68,40 @@ def _far(
 
 
 @jit
+def sit_row(
+    rp: np.ndarray,
+    prp: np.ndarray,
+    rq: np.ndarray,
+    obj: np.ndarray,
+    target: np.ndarray,
+    dt: float,
+    v: float,
+    w: float,
+) -> float:
+    """One row of `sit_reward` (all [3] / [4] vectors of one env)."""
+    return 0.7 * np.exp(-10.0 * _sq_dist(target, rp)) + 0.3 * _far(rp, prp, rq, obj, dt, v, w)
+
+
+@jit
+def lie_row(
+    rp: np.ndarray,
+    prp: np.ndarray,
+    rq: np.ndarray,
+    head: np.ndarray,
+    obj: np.ndarray,
+    hip_t: np.ndarray,
+    head_t: np.ndarray,
+    dt: float,
+    v: float,
+    w: float,
+) -> float:
+    """One row of `lie_reward`."""
+    far = _far(rp, prp, rq, obj, dt, v, w)
+    hip = np.exp(-10.0 * _sq_dist(hip_t, rp))
+    return 0.3 * far + 0.4 * hip + 0.3 * hip * np.exp(-10.0 * _sq_dist(head_t, head))
+
+
+@jit
 def _far_rows(
     out: np.ndarray,
     rp: np.ndarray,
@@ -95,8 +129,7 @@ def _sit_rows(
     w: float,
 ) -> None:
     for i in range(out.shape[0]):
-        near = np.exp(-10.0 * _sq_dist(target[i], rp[i]))
-        out[i] = 0.7 * near + 0.3 * _far(rp[i], prp[i], rq[i], obj[i], dt, v, w)
+        out[i] = sit_row(rp[i], prp[i], rq[i], obj[i], target[i], dt, v, w)
 
 
 @jit
@@ -114,14 +147,11 @@ def _lie_rows(
     w: float,
 ) -> None:
     for i in range(out.shape[0]):
-        far = _far(rp[i], prp[i], rq[i], obj[i], dt, v, w)
-        hip = np.exp(-10.0 * _sq_dist(hip_t[i], rp[i]))
-        head_term = np.exp(-10.0 * _sq_dist(head_t[i], head[i]))
-        out[i] = 0.3 * far + 0.4 * hip + 0.3 * hip * head_term
+        out[i] = lie_row(rp[i], prp[i], rq[i], head[i], obj[i], hip_t[i], head_t[i], dt, v, w)
 
 
 @jit
-def _carry_row(
+def carry_row(
     rp: np.ndarray,
     prp: np.ndarray,
     hands: np.ndarray,
@@ -172,7 +202,7 @@ def _carry_rows(
     v: float,
 ) -> None:
     for i in range(out.shape[0]):
-        out[i] = _carry_row(rp[i], prp[i], hands[i], box[i], prev_box[i], rest_z[i], target[i], dt, v)
+        out[i] = carry_row(rp[i], prp[i], hands[i], box[i], prev_box[i], rest_z[i], target[i], dt, v)
 
 
 def _f64(*arrays: np.ndarray) -> list[np.ndarray]:
@@ -278,11 +308,17 @@ def carry_reward(
 
 
 @jit
+def within(a: np.ndarray, b: np.ndarray, threshold: float) -> bool:
+    """Returns |a - b| (3-D) < threshold for two [3] vectors."""
+    return np.sqrt(_sq_dist(a, b)) < threshold
+
+
+@jit
 def _within(a: np.ndarray, b: np.ndarray, threshold: float) -> np.ndarray:
     """Returns bool [N]: |a - b| (3-D, rows of [N, 3]) < threshold."""
     out = np.empty(a.shape[0], np.bool_)
     for i in range(a.shape[0]):
-        out[i] = np.sqrt(_sq_dist(a[i], b[i])) < threshold
+        out[i] = within(a[i], b[i], threshold)
     return out
 
 

@@ -17,9 +17,10 @@ import numpy as np
 
 from physhsi.config import Config
 from physhsi.envs import features as F
-from physhsi.envs import kernels as K
 from physhsi.envs import rewards as R
+from physhsi.envs import step_kernel as SK
 from physhsi.envs.batch import RawBatch
+from physhsi.envs.step_kernel import LIE_SUCCESS, MAX_SPEED
 from physhsi.errors import ConfigError
 from physhsi.humanoid import constants as C
 
@@ -27,8 +28,6 @@ if TYPE_CHECKING:
     from physhsi.envs.hsi_env import HSIEnv
     from physhsi.envs.vec_env import VecEnv
 
-_TERMINATION_IDS = np.array(C.TERMINATION_BODY_IDS, np.int64)
-LIE_SUCCESS = 0.30  # m, paper section 7.1
 BOX_KICK_SPEED = 1.0  # m/s, horizontal box speed that counts as kicked while the box is low
 
 
@@ -101,17 +100,13 @@ def _carry_success(b: RawBatch, cfg: Config) -> np.ndarray:
 
 def fallen(b: RawBatch, cfg: Config) -> np.ndarray:
     """Returns bool [M]: a body other than feet and hands is below the termination height (after step 1)."""
-    return K.fallen(b.body_pos, _TERMINATION_IDS, cfg.env.termination_height, b.elapsed)
-
-
-# m/s and rad/s: no humanoid body or joint legitimately moves this fast (mocap joints stay under 25 rad/s).
-MAX_SPEED = 200.0
+    return SK.fallen(b.body_pos, cfg.env.termination_height, b.elapsed)
 
 
 def exploded(b: RawBatch) -> np.ndarray:
     """Returns bool [M]: a humanoid velocity beyond MAX_SPEED, a numerical blow-up that MuJoCo's own
     instability reset (at 1e10) did not catch; such an episode ends as a failure."""
-    return K.exploded(b.qvel, MAX_SPEED)  # NaN counts as exploded
+    return SK.exploded(b.qvel, MAX_SPEED)  # NaN counts as exploded
 
 
 def box_low(b: RawBatch, cfg: Config) -> np.ndarray:
@@ -143,6 +138,7 @@ class TaskSpec:
     free_object: bool = False
     vary_mass: bool = False  # carry_weights: fixed box size, mass uniform in cfg.task.box_mass_range
     num_targets: int = 1
+    kind: int = SK.SIT  # which goal / reward / success the vector env's compiled step computes
 
     @property
     def carries(self) -> bool:
@@ -153,7 +149,15 @@ class TaskSpec:
 TASKS: dict[str, TaskSpec] = {
     "sit": TaskSpec("sit", "sit", 10.0, F.GOAL_DIMS["sit"], _sit_goal, _sit_reward, _sit_success),
     "lie": TaskSpec(
-        "lie", "lie", 10.0, F.GOAL_DIMS["lie"], _lie_goal, _lie_reward, _lie_success, num_targets=2
+        "lie",
+        "lie",
+        10.0,
+        F.GOAL_DIMS["lie"],
+        _lie_goal,
+        _lie_reward,
+        _lie_success,
+        num_targets=2,
+        kind=SK.LIE,
     ),
     "carry": TaskSpec(
         "carry",
@@ -164,6 +168,7 @@ TASKS: dict[str, TaskSpec] = {
         _carry_reward,
         _carry_success,
         free_object=True,
+        kind=SK.CARRY,
     ),
     "carry_weights": TaskSpec(
         "carry_weights",
@@ -175,6 +180,7 @@ TASKS: dict[str, TaskSpec] = {
         _carry_success,
         free_object=True,
         vary_mass=True,
+        kind=SK.CARRY,
     ),
 }
 

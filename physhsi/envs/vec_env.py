@@ -23,6 +23,7 @@ from physhsi.envs.batch_io import MjDataViews, finish_step
 from physhsi.envs.core import EnvCore, ResetStateSampler
 from physhsi.envs.perturb import PerturbConfig
 from physhsi.envs.scene_model import SceneTemplate, build_templates
+from physhsi.envs.step_kernel import evaluate
 from physhsi.envs.tracking import ReferenceTracks
 from physhsi.seeding import derive_seed
 
@@ -190,13 +191,32 @@ class VecEnv:
         self.task.goal(b, obs[:, F.STATE_DIM :])
         return np.clip(obs, -F.FEATURE_LIMIT, F.FEATURE_LIMIT, out=obs)
 
+    def _evaluate(self, b: RawBatch, prev: RawBatch) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Returns (obs [M, Do] float32 clipped, task reward [M] float32, success [M], failed [M]: fallen or
+        blown up) of the step from `prev` to `b`, in one compiled pass (`step_kernel.evaluate`)."""
+        m, cfg = self.num_envs, self.cfg
+        obs, reward = np.empty((m, self.obs_dim), np.float32), np.empty(m, np.float32)
+        success, failed = np.empty(m, bool), np.empty(m, bool)
+        evaluate(
+            self.task.kind, b.qpos, b.qvel, b.body_pos, b.obj_pos, b.obj_quat, b.obj_qvel, b.targets,
+            b.bbox_lo, b.bbox_hi, b.elapsed, prev.qpos, prev.obj_pos, prev.obj_quat,
+            self.dt, cfg.task.target_speed, cfg.task.progress_weight, cfg.task.success_threshold,
+            cfg.env.termination_height, F.FEATURE_LIMIT, obs, reward, success, failed,
+        )  # fmt: skip
+        return obs, reward, success, failed
+
     def _advance(self, actions: np.ndarray) -> None:
         """Writes the PD targets, runs perturbations and physics of every env and gathers the new state
         into `raw` (the previous one into `prev`); sets `diverged`."""
         self._views.put_ctrl(actions)  # validates first: a NaN action raises before anything moves
-        raw = self.raw
-        raw.copy_into(self.prev)
-        raw.elapsed += 1
+        # The last state becomes `prev` by swapping buffers; the gather below refills every per-step field
+        # of `raw`, so only the episode constants and the step count are carried over.
+        self.raw, self.prev = self.prev, self.raw
+        raw, prev = self.raw, self.prev
+        np.copyto(raw.targets, prev.targets)
+        np.copyto(raw.bbox_lo, prev.bbox_lo)
+        np.copyto(raw.bbox_hi, prev.bbox_hi)
+        np.add(prev.elapsed, 1, out=raw.elapsed)
         moved = (
             [i for i, c in enumerate(self.cores) if c.perturb(int(raw.elapsed[i]))]
             if self._perturbing
@@ -218,13 +238,11 @@ class VecEnv:
         """Steps every env one control step with `actions` [M, 28] and auto-resets finished episodes."""
         self._advance(actions)
         raw, cfg = self.raw, self.cfg
-        obs = self._observe(raw)
+        obs, reward, success, terminated = self._evaluate(raw, self.prev)
         state = obs[:, : F.STATE_DIM]
-        reward = self.task.reward(self.prev, raw, self.dt, cfg).astype(np.float32)
         if self.tracking is not None:
             reward += self.tracking.bonus(cfg.task.tracking_weight, state, self.ref_frame, raw.elapsed)
-        success = self.task.success(raw, cfg)
-        terminated = tasks.fallen(raw, cfg) | self.diverged | tasks.exploded(raw)
+        terminated |= self.diverged
         if self.task.carries:
             self.lifted_ever |= ~tasks.box_low(raw, cfg)
             terminated |= tasks.box_failure(raw, cfg, self.lifted_ever)
