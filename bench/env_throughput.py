@@ -96,7 +96,6 @@ def interleaved(env: Any, budget: int, rounds: int) -> dict[str, float]:
 def profile_parts(env: object, rounds: int) -> dict[str, float]:
     """Returns microseconds per env of each part of a `VecEnv.step` (best of 3), timed on its own on the
     env's live state: the physics loop (substeps + kinematics) and the compiled/numpy parts around it."""
-    from physhsi.envs import tasks
     from physhsi.envs import vec_env as V
 
     e: Any = env
@@ -106,12 +105,8 @@ def profile_parts(env: object, rounds: int) -> dict[str, float]:
         "step (all)": lambda: e.step(actions),
         "physics loop": lambda: V._physics(e._pairs, range(m), cfg.substeps, e._clock),
         "control write": lambda: e._views.put_ctrl(actions),
-        "prev copy": lambda: e.raw.copy_into(e.prev),
         "gather": lambda: e._views.gather(e.raw),
-        "obs (state+goal)": lambda: e._observe(e.raw),
-        "reward": lambda: e.task.reward(e.prev, e.raw, e.dt, cfg),
-        "success": lambda: e.task.success(e.raw, cfg),
-        "terminations": lambda: tasks.fallen(e.raw, cfg) | tasks.exploded(e.raw),
+        "evaluate (obs, reward, success, failure)": lambda: e._evaluate(e.raw, e.prev),
     }
     out = {}
     for name, fn in parts.items():
