@@ -35,4 +35,24 @@ def object_pool(task: str, cfg: Config, seed: int) -> list[SceneObject]:
         raise ConfigError(f"scene.train_instances: must be >= 1 for task {task!r}")
     rng = np.random.default_rng(derive_seed(seed, "object_pool", task))
     picks = rng.choice(len(index), size=min(size, len(index)), replace=False)
-    return [families.make_instance(index[p][0], cfg.scene.seed, "train", index[p][1]) for p in sorted(picks)]
+    pool, taken = [], {int(p) for p in picks}
+    spare = (q for q in range(len(index)) if q not in taken)  # replacements, in training-set order
+    for p in sorted(taken):
+        obj = families.make_instance(index[p][0], cfg.scene.seed, "train", index[p][1])
+        # An instance whose target search failed (e.g. a bed whose mattress the ray cast missed) would stop
+        # every reset that draws it; the next unpicked instance of the training set takes its place.
+        while not _has_targets(obj, task):
+            q = next(spare, None)
+            if q is None:
+                raise ConfigError(
+                    f"scene.train_instances: no {task} instance with {task} targets to fill the pool"
+                )
+            obj = families.make_instance(index[q][0], cfg.scene.seed, "train", index[q][1])
+        pool.append(obj)
+    return pool
+
+
+def _has_targets(obj: SceneObject, task: str) -> bool:
+    """Returns whether `obj` has the targets `task` ('sit' | 'lie') needs."""
+    t = obj.targets
+    return t.sit is not None if task == "sit" else (t.lie_hip is not None and t.lie_head is not None)
