@@ -13,6 +13,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from physhsi.config import AMPConfig
+
 MIN_ONE_MINUS_PROB = 1e-4
 
 
@@ -31,6 +33,15 @@ def total_reward(
     the discounted bonuses that would have followed: an implicit fall penalty of about b / (1 - gamma).
     """
     return task_weight * task + style_weight * style + alive_bonus
+
+
+def mixed_reward(task: torch.Tensor, style: torch.Tensor, amp: AMPConfig) -> torch.Tensor:
+    """Returns the training reward of goal rewards `task` and style rewards `style` under `amp`'s mix.
+
+    `total_reward` with `amp.task_reward_weight`, `amp.style_reward_weight` and `amp.alive_bonus`: the one
+    place the batch (GAE) and the update's reported `reward` take the mix from.
+    """
+    return total_reward(task, style, amp.task_reward_weight, amp.style_reward_weight, amp.alive_bonus)
 
 
 def disc_bce_loss(demo_logits: torch.Tensor, agent_logits: torch.Tensor) -> torch.Tensor:

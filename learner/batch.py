@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import torch
 
-from learner.amp import style_reward, total_reward
+from learner.amp import mixed_reward, style_reward
 from learner.gae import compute_gae
 from physhsi.config import Config
 from physhsi.fragment import Fragment
@@ -94,8 +94,7 @@ def _fragment_targets(
     logits = nets.disc_logits(_tensor(frag.amp_obs, device).reshape(t * m, -1))
     style = style_reward(logits, cfg.amp.disc_reward_scale).reshape(t, m)
     task = _tensor(frag.task_rewards, device)
-    amp = cfg.amp
-    rewards = total_reward(task, style, amp.task_reward_weight, amp.style_reward_weight, amp.alive_bonus)
+    rewards = mixed_reward(task, style, cfg.amp)
     adv, ret = compute_gae(
         rewards, values, terminations, timeouts, timeout_values, cfg.ppo.gamma, cfg.ppo.gae_lambda
     )

@@ -23,9 +23,10 @@ from pathlib import Path
 from typing import Any
 
 from learner.periodic_eval import PeriodicEval, service_eval
+from physhsi import metric_keys as mk
 from physhsi.config import Config, load_config, save_config
 from physhsi.errors import ConfigError
-from physhsi.run.metrics_log import PPO_COLUMNS, MetricsLog
+from physhsi.run.metrics_log import MetricsLog
 
 log = logging.getLogger(__name__)
 CONFIG_FILE = "config.yaml"
@@ -109,36 +110,20 @@ def fresh_actors(status: dict[str, Any], within_s: float) -> int:
 def _metrics_row(
     status: dict[str, Any], wall_s: float, fresh_within_s: float = 6.0, offset: RunOffset | None = None
 ) -> dict[str, Any]:
-    """Returns one metrics.csv row (columns in `physhsi.run.metrics_log.DEFAULT_COLUMNS`) from a status doc.
+    """Returns one metrics.csv row (columns in `physhsi.metric_keys.CSV_COLUMNS`) from a status doc.
 
-    `actors_alive` counts actors heard from within `fresh_within_s` s; `offset` continues a resumed run's
-    wall time, updates and sample counts. Fields an older learner's status lacks come out as None.
+    Each column is read from its status field (`metric_keys.STATUS_PATHS`); `actors_alive` counts actors
+    heard from within `fresh_within_s` s; `offset` continues a resumed run's wall time, updates and sample
+    counts. Fields an older learner's status lacks come out as None.
     """
-    samples, disc = status["samples"], status["discriminator"]
-    episodes, ppo = status.get("episodes") or {}, status.get("ppo") or {}
     off = offset or RunOffset()
-    return {
-        "wall_s": round(off.wall_s + wall_s, 2),
-        "samples_received": off.samples_received + samples["received"],
-        "samples_trained": off.samples_trained + samples["trained"],
-        "samples_per_s": samples["per_second_10s"],
-        "version": status["weight_version"],
-        "updates": off.updates + status["updates"],
-        "task_reward": status["rewards"]["task_mean"],
-        "style_reward": status["rewards"]["style_mean"],
-        "disc_acc_demo": disc["demo_accuracy"],
-        "disc_acc_agent": disc["agent_accuracy"],
-        "episode_return": episodes.get("return_mean"),
-        "success_rate": episodes.get("success_rate"),
-        "actors_alive": fresh_actors(status, fresh_within_s) if "actors" in status else None,
-        "eval_success": status.get("eval", {}).get("success_rate"),
-        "episode_length": episodes.get("episode_length"),
-        "episode_length_s": episodes.get("episode_length_s"),
-        "fall_rate": episodes.get("fall_rate"),
-        "disc_demo_logit": disc.get("demo_logit"),
-        "disc_agent_logit": disc.get("agent_logit"),
-        **{key: ppo.get(key) for key in PPO_COLUMNS},
-    }
+    row: dict[str, Any] = {key: mk.status_value(status, path) for key, path in mk.STATUS_PATHS.items()}
+    row[mk.WALL_S] = round(off.wall_s + wall_s, 2)
+    row[mk.SAMPLES_RECEIVED] = off.samples_received + status["samples"]["received"]
+    row[mk.SAMPLES_TRAINED] = off.samples_trained + status["samples"]["trained"]
+    row[mk.UPDATES] = off.updates + status["updates"]
+    row[mk.ACTORS_ALIVE] = fresh_actors(status, fresh_within_s) if "actors" in status else None
+    return {key: row.get(key) for key in mk.CSV_COLUMNS}
 
 
 def _fmt(value: Any, spec: str = ".3f") -> str:
@@ -148,11 +133,12 @@ def _fmt(value: Any, spec: str = ".3f") -> str:
 def progress_line(row: dict[str, Any], desired: int) -> str:
     """Returns the one-line progress summary printed while training."""
     return (
-        f"[{row['wall_s']:7.0f}s] samples {row['samples_trained']:,} trained / {row['samples_received']:,} recv"
-        f" ({row['samples_per_s']:.0f}/s)  v{row['version']}  updates {row['updates']}"
-        f"  task {_fmt(row['task_reward'])}  style {_fmt(row['style_reward'])}"
-        f"  disc acc {_fmt(row['disc_acc_demo'], '.2f')}/{_fmt(row['disc_acc_agent'], '.2f')}"
-        f"  success {_fmt(row['success_rate'], '.2f')}  actors {row['actors_alive']}/{desired}"
+        f"[{row[mk.WALL_S]:7.0f}s] samples {row[mk.SAMPLES_TRAINED]:,} trained"
+        f" / {row[mk.SAMPLES_RECEIVED]:,} recv ({row[mk.SAMPLES_PER_S]:.0f}/s)"
+        f"  v{row[mk.VERSION]}  updates {row[mk.UPDATES]}"
+        f"  task {_fmt(row[mk.TASK_REWARD])}  style {_fmt(row[mk.STYLE_REWARD])}"
+        f"  disc acc {_fmt(row[mk.DISC_DEMO_ACC], '.2f')}/{_fmt(row[mk.DISC_AGENT_ACC], '.2f')}"
+        f"  success {_fmt(row[mk.SUCCESS_RATE], '.2f')}  actors {row[mk.ACTORS_ALIVE]}/{desired}"
     )
 
 

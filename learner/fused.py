@@ -12,6 +12,7 @@ import torch
 from torch import nn
 
 from learner.amp import disc_accuracy, disc_bce_loss, squared_weights
+from physhsi import metric_keys as mk
 from physhsi.config import AMPConfig
 from physhsi.models import Networks
 
@@ -88,11 +89,11 @@ def disc_loss(
     total = bce + amp.disc_grad_penalty * gp + amp.disc_logit_reg * logit_reg + amp.disc_weight_decay * decay
     demo_acc, agent_acc = disc_accuracy(demo_logits.detach(), agent_logits.detach())
     return total, {
-        "disc_loss": float(total.detach()),
-        "disc_bce": float(bce.detach()),
-        "disc_grad_penalty": float(gp.detach()),
-        "disc_demo_acc": demo_acc,
-        "disc_agent_acc": agent_acc,
-        "disc_demo_logit": float(demo_logits.detach().mean()),
-        "disc_agent_logit": float(agent_logits.detach().mean()),
+        mk.DISC_LOSS: float(total.detach()),
+        mk.DISC_BCE: float(bce.detach()),
+        mk.DISC_GRAD_PENALTY: float(gp.detach()),
+        mk.DISC_DEMO_ACC: demo_acc,
+        mk.DISC_AGENT_ACC: agent_acc,
+        mk.DISC_DEMO_LOGIT: float(demo_logits.detach().mean()),
+        mk.DISC_AGENT_LOGIT: float(agent_logits.detach().mean()),
     }

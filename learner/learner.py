@@ -19,12 +19,13 @@ import numpy as np
 import torch
 from torch import nn
 
+from learner.amp import mixed_reward
 from learner.amp import style_reward as amp_style_reward
-from learner.amp import total_reward
 from learner.batch import Batch, amp_observations, build_batch, fragment_logp, observations
 from learner.fused import disc_loss, policy_value
 from learner.ppo import bounds_loss, normalize_advantages, ppo_clip_loss, value_loss
 from learner.replay import SampleBuffer
+from physhsi import metric_keys as mk
 from physhsi.config import Config
 from physhsi.errors import DataError
 from physhsi.fragment import Fragment, ValueBounds
@@ -33,7 +34,7 @@ from physhsi.seeding import derive_seed
 
 DemoSampler = Callable[[int, np.random.Generator], np.ndarray]
 KL_LR_FACTOR = 1.5  # rl_games' adaptive schedule step
-COUNTERS = ("samples_received", "samples_trained", "fragments_received", "updates")
+COUNTERS = mk.COUNTERS
 # The core asserts shapes and finiteness only; how large a value may be is the service's admission rule.
 _UNBOUNDED = ValueBounds(
     obs=math.inf, amp_obs=math.inf, action=math.inf, logp=math.inf, reward=math.inf, episode_return=math.inf
@@ -221,11 +222,13 @@ class Learner:
             self.demos.store(self._fetch_demos(self.cfg.amp.demo_batch_size), self.rng)
             perm = torch.from_numpy(self.rng.permutation(batch.size)).to(self.device)
             shuffled = packed[perm]
-            first = len(stats["approx_kl"])
+            first = len(stats[mk.APPROX_KL])
             for start in range(0, batch.size - mb + 1, mb):  # drop a ragged tail: equal-size steps
                 amp_rows = batch.amp_obs[perm[start : start + min(mb, self.cfg.amp.disc_minibatch_size)]]
                 self._train_minibatch(shuffled[start : start + mb], amp_rows, stats)
-            lr = adapt_learning_rate(self.cfg, self.learning_rate, float(np.mean(stats["approx_kl"][first:])))
+            lr = adapt_learning_rate(
+                self.cfg, self.learning_rate, float(np.mean(stats[mk.APPROX_KL][first:]))
+            )
             for group in self.optimizer.param_groups:
                 group["lr"] = lr
         return stats
@@ -259,13 +262,13 @@ class Learner:
         nets["disc"] = self.nets.disc
         for name, module in nets.items():
             norm = nn.utils.clip_grad_norm_(module.parameters(), cfg.ppo.grad_norm)
-            stats[f"grad_norm_{name}"].append(float(norm))
+            stats[mk.GRAD_NORMS[name]].append(float(norm))
         self.optimizer.step()
-        stats["policy_loss"].append(float(pl.loss.detach()))
-        stats["value_loss"].append(float(vl.detach()))
-        stats["bounds_loss"].append(float(bl.detach()))
-        stats["clip_fraction"].append(float(pl.clip_fraction))
-        stats["approx_kl"].append(float(pl.approx_kl))
+        stats[mk.POLICY_LOSS].append(float(pl.loss.detach()))
+        stats[mk.VALUE_LOSS].append(float(vl.detach()))
+        stats[mk.BOUNDS_LOSS].append(float(bl.detach()))
+        stats[mk.CLIP_FRACTION].append(float(pl.clip_fraction))
+        stats[mk.APPROX_KL].append(float(pl.approx_kl))
         for key, value in disc_stats.items():
             stats[key].append(value)
 
@@ -278,53 +281,56 @@ class Learner:
     def _metrics(
         self, batch: Batch, frags: list[Fragment], stats: dict[str, list[float]]
     ) -> dict[str, float]:
-        """Returns the flat metrics dict of one update (means over minibatches, batch reward stats)."""
-        amp = self.cfg.amp
+        """Returns the flat metrics dict of one update (keys: `physhsi.metric_keys.UPDATE_KEYS`).
+
+        Means over minibatches of the step diagnostics, batch reward stats, the finished episodes' means
+        and the counters.
+        """
         out = {key: float(np.mean(values)) for key, values in stats.items()}
-        reward = total_reward(
-            batch.task_rewards,
-            batch.style_rewards,
-            amp.task_reward_weight,
-            amp.style_reward_weight,
-            amp.alive_bonus,
-        )
+        reward = mixed_reward(batch.task_rewards, batch.style_rewards, self.cfg.amp)
+        clip = stats[mk.CLIP_FRACTION]
         out.update(
-            learning_rate=self.learning_rate,
-            action_std=float(torch.exp(self.nets.policy.log_std.detach()).mean()),
-            clip_fraction_first=stats["clip_fraction"][0] if stats["clip_fraction"] else 0.0,
-            is_weight_mean=float(batch.is_weights.mean()),
-            policy_lag=float(
-                np.mean([self.version - 1 - f.policy_version for f in frags])
-            ),  # vs the updated version
+            {
+                mk.LEARNING_RATE: self.learning_rate,
+                mk.ACTION_STD: float(torch.exp(self.nets.policy.log_std.detach()).mean()),
+                mk.CLIP_FRACTION_FIRST: clip[0] if clip else 0.0,
+                mk.IS_WEIGHT_MEAN: float(batch.is_weights.mean()),
+                # vs the updated version
+                mk.POLICY_LAG: float(np.mean([self.version - 1 - f.policy_version for f in frags])),
+                mk.TASK_REWARD: float(batch.task_rewards.mean()),
+                mk.STYLE_REWARD: float(batch.style_rewards.mean()),
+                mk.REWARD: float(reward.mean()),
+                mk.VALUE_MEAN: float(batch.values.mean()),
+                mk.RETURN_MEAN: float(batch.returns.mean()),
+                mk.ADVANTAGE_STD: float(batch.advantages.std()) if batch.size > 1 else 0.0,
+                mk.BATCH_SAMPLES: float(batch.size),
+                mk.VERSION: float(self.version),
+            }
         )
-        out.update(
-            task_reward=float(batch.task_rewards.mean()),
-            style_reward=float(batch.style_rewards.mean()),
-            reward=float(reward.mean()),
-            value_mean=float(batch.values.mean()),
-            return_mean=float(batch.returns.mean()),
-            advantage_std=float(batch.advantages.std()) if batch.size > 1 else 0.0,
-            batch_samples=float(batch.size),
-            version=float(self.version),
-        )
-        returns = np.concatenate([f.episode_returns for f in frags])
-        if len(returns):
-            out["episode_return"] = float(returns.mean())
-            out["episodes"] = float(len(returns))
-        successes = np.concatenate([f.episode_successes for f in frags])
-        if len(successes):
-            out["success_rate"] = float(successes.mean())
-        lengths = np.concatenate([f.episode_lengths for f in frags])  # [E] control steps
-        if len(lengths):
-            out["episode_length"] = float(lengths.mean())
-            out["episode_length_s"] = out["episode_length"] / self.cfg.env.control_hz
-        falls = np.concatenate([f.episode_falls for f in frags])  # [E] 1 = ended by termination
-        if len(falls):
-            out["fall_rate"] = float(falls.mean())
+        out.update(self._episode_metrics(frags))
         var_returns = float(batch.returns.var()) if batch.size > 1 else 0.0
         if var_returns > 0.0:  # 1 - Var(returns - values) / Var(returns); undefined for constant returns
-            out["explained_variance"] = 1.0 - float((batch.returns - batch.values).var()) / var_returns
+            out[mk.EXPLAINED_VARIANCE] = 1.0 - float((batch.returns - batch.values).var()) / var_returns
         out.update({key: float(value) for key, value in self.counters.items()})
+        return out
+
+    def _episode_metrics(self, frags: list[Fragment]) -> dict[str, float]:
+        """Returns the means over the episodes `frags` finished (no key where they finished none)."""
+        out: dict[str, float] = {}
+        returns = np.concatenate([f.episode_returns for f in frags])
+        if len(returns):
+            out[mk.EPISODE_RETURN] = float(returns.mean())
+            out[mk.EPISODES] = float(len(returns))
+        successes = np.concatenate([f.episode_successes for f in frags])
+        if len(successes):
+            out[mk.SUCCESS_RATE] = float(successes.mean())
+        lengths = np.concatenate([f.episode_lengths for f in frags])  # [E] control steps
+        if len(lengths):
+            out[mk.EPISODE_LENGTH] = float(lengths.mean())
+            out[mk.EPISODE_LENGTH_S] = out[mk.EPISODE_LENGTH] / self.cfg.env.control_hz
+        falls = np.concatenate([f.episode_falls for f in frags])  # [E] 1 = ended by termination
+        if len(falls):
+            out[mk.FALL_RATE] = float(falls.mean())
         return out
 
     # ------------------------------------------------------------------ state

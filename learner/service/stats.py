@@ -16,7 +16,7 @@ import numpy as np
 
 from learner.service.control import ControlState
 from learner.service.trends import HISTORY_POINTS, EpisodeWindow, EvalResult, HistoryRing, eval_section
-from physhsi.run.metrics_log import PPO_COLUMNS
+from physhsi import metric_keys as mk
 
 STATUS_SCHEMA_VERSION = 2
 _KEEP_SECONDS = 60.0
@@ -236,21 +236,24 @@ class StatusTracker:
             return {key: st.window.rate(window) for key, st in self._actors.items()}
 
 
-def _pick(metrics: dict[str, float], *keys: str) -> float | None:
-    for key in keys:
-        if key in metrics:
-            return float(metrics[key])
+def _pick(metrics: dict[str, float], key: str) -> float | None:
+    """Returns metrics[key] (or its older name, `UPDATE_ALIASES`) as float; None where neither is there."""
+    for name in (key, mk.UPDATE_ALIASES.get(key)):
+        if name is not None and name in metrics:
+            return float(metrics[name])
     return None
 
 
-# Learner metrics (`Learner.update` keys) shown under their own names in the status `ppo` section
-# (PPO_COLUMNS) and added to the `episodes` section; a key the core does not report shows as null.
-EPISODE_METRICS = ("episode_length", "episode_length_s", "fall_rate")
+def _from_update(last: dict[str, float]) -> dict[str, dict[str, float | None]]:
+    """Returns the status sections' fields taken from the last update (`metric_keys.FROM_UPDATE`).
 
-
-def _named(metrics: dict[str, float], keys: tuple[str, ...]) -> dict[str, float | None]:
-    """Returns {key: metrics[key] as float, or None where the last update did not report it}."""
-    return {key: _pick(metrics, key) for key in keys}
+    {section: {field: value or None where the last update did not report it}}.
+    """
+    sections: dict[str, dict[str, float | None]] = {}
+    for key, path in mk.FROM_UPDATE.items():
+        section, name = path.split(".")
+        sections.setdefault(section, {})[name] = _pick(last, key)
+    return sections
 
 
 def _progress(tracker: StatusTracker) -> dict[str, Any]:
@@ -259,24 +262,25 @@ def _progress(tracker: StatusTracker) -> dict[str, Any]:
     The caller holds `tracker.lock` (the rate windows and the episode window are not locked themselves).
     """
     t = tracker.totals
-    last = t.last_update
+    fields = _from_update(t.last_update)
+    if not t.last_update:  # before the first update: the running mean of the fragments' goal reward
+        fields["rewards"]["task_mean"] = t.task_reward_mean
     return {
         "per_second_10s": round(tracker.window.rate(10.0), 3),
         "per_second_60s": round(tracker.window.rate(60.0), 3),
-        "rewards": {
-            "task_mean": _pick(last, "task_reward", "task_reward_mean") if last else t.task_reward_mean,
-            "style_mean": _pick(last, "style_reward", "style_reward_mean"),
-        },
-        "discriminator": {
-            "agent_accuracy": _pick(last, "disc_agent_acc", "disc_accuracy"),
-            "demo_accuracy": _pick(last, "disc_demo_acc"),
-            "agent_logit": _pick(last, "disc_agent_logit"),
-            "demo_logit": _pick(last, "disc_demo_logit"),
-        },
-        "episodes": {**tracker.episodes.section(), **_named(last, EPISODE_METRICS)},
-        "ppo": _named(last, PPO_COLUMNS),
+        "rewards": fields["rewards"],
+        "discriminator": fields["discriminator"],
+        "episodes": {**tracker.episodes.section(), **fields["episodes"]},
+        "ppo": fields["ppo"],
         "eval": eval_section(tracker.last_eval),
     }
+
+
+# The `episodes` fields of a history point (the window's success rate and the last update's fields).
+_HISTORY_EPISODES = (
+    "success_rate",
+    *(path.split(".")[1] for path in mk.FROM_UPDATE.values() if path.startswith("episodes.")),
+)
 
 
 def _history_point(tracker: StatusTracker, now: float, weight_version: int) -> dict[str, Any]:
@@ -285,7 +289,6 @@ def _history_point(tracker: StatusTracker, now: float, weight_version: int) -> d
     The caller holds `tracker.lock`.
     """
     t, p = tracker.totals, _progress(tracker)
-    disc = p["discriminator"]
     return {
         "time": now,
         "weight_version": weight_version,
@@ -296,10 +299,8 @@ def _history_point(tracker: StatusTracker, now: float, weight_version: int) -> d
             "per_second_10s": p["per_second_10s"],
         },
         "rewards": p["rewards"],
-        "discriminator": {
-            key: disc[key] for key in ("demo_accuracy", "agent_accuracy", "demo_logit", "agent_logit")
-        },
-        "episodes": {key: p["episodes"][key] for key in ("success_rate", *EPISODE_METRICS)},
+        "discriminator": p["discriminator"],
+        "episodes": {key: p["episodes"][key] for key in _HISTORY_EPISODES},
         "ppo": p["ppo"],
         "eval": {"success_rate": p["eval"]["success_rate"]},
     }

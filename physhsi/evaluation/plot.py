@@ -11,22 +11,23 @@ from typing import Any
 
 import numpy as np
 
+from physhsi import metric_keys as mk
 from physhsi.errors import DataError
 from physhsi.run.metrics_log import read_metrics
 
 # (title, metrics.csv columns, y label), drawn row-major on a grid of PANEL_COLUMNS columns.
 PANELS: tuple[tuple[str, tuple[str, ...], str], ...] = (
-    ("rewards (mean per step)", ("task_reward", "style_reward"), ""),
-    ("discriminator accuracy", ("disc_acc_demo", "disc_acc_agent"), ""),
-    ("discriminator mean logit", ("disc_demo_logit", "disc_agent_logit"), "logit"),
-    ("throughput", ("samples_per_s",), "samples/s"),
-    ("episode outcomes", ("success_rate", "fall_rate", "eval_success"), "fraction of episodes"),
-    ("episode length", ("episode_length",), "control steps"),
-    ("episode length (s)", ("episode_length_s",), "s"),
-    ("PPO step", ("approx_kl", "clip_fraction"), ""),
-    ("value function", ("explained_variance",), "explained variance"),
-    ("learning rate", ("learning_rate",), ""),
-    ("action std", ("action_std",), "normalized action units"),
+    ("rewards (mean per step)", (mk.TASK_REWARD, mk.STYLE_REWARD), ""),
+    ("discriminator accuracy", (mk.DISC_DEMO_ACC, mk.DISC_AGENT_ACC), ""),
+    ("discriminator mean logit", (mk.DISC_DEMO_LOGIT, mk.DISC_AGENT_LOGIT), "logit"),
+    ("throughput", (mk.SAMPLES_PER_S,), "samples/s"),
+    ("episode outcomes", (mk.SUCCESS_RATE, mk.FALL_RATE, mk.EVAL_SUCCESS), "fraction of episodes"),
+    ("episode length", (mk.EPISODE_LENGTH,), "control steps"),
+    ("episode length (s)", (mk.EPISODE_LENGTH_S,), "s"),
+    ("PPO step", (mk.APPROX_KL, mk.CLIP_FRACTION), ""),
+    ("value function", (mk.EXPLAINED_VARIANCE,), "explained variance"),
+    ("learning rate", (mk.LEARNING_RATE,), ""),
+    ("action std", (mk.ACTION_STD,), "normalized action units"),
 )
 PANEL_COLUMNS = 3
 

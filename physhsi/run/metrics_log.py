@@ -2,7 +2,8 @@
 
 One row per progress tick. Columns are fixed by the first row written; later rows may omit columns (empty
 cells) but must not add new ones, so the file stays a plain rectangular CSV that any tool can read. (A run
-resumed from an older run directory therefore keeps that run's columns.)
+resumed from an older run directory therefore keeps that run's columns.) Columns of an older file that
+were renamed since (`metric_keys.LEGACY_COLUMNS`) are written from, and read back as, today's key.
 """
 
 from __future__ import annotations
@@ -12,33 +13,12 @@ import math
 from collections.abc import Mapping
 from pathlib import Path
 
+from physhsi import metric_keys as mk
 from physhsi.errors import DataError
 
 METRICS_FILE = "metrics.csv"
-# Learner PPO diagnostics, named as in `Learner.update` and the status document's `ppo` section.
-PPO_COLUMNS = ("approx_kl", "clip_fraction", "explained_variance", "learning_rate", "action_std")
-DEFAULT_COLUMNS = (
-    "wall_s",
-    "samples_received",
-    "samples_trained",
-    "samples_per_s",
-    "version",
-    "updates",
-    "task_reward",
-    "style_reward",
-    "disc_acc_demo",
-    "disc_acc_agent",
-    "episode_return",
-    "success_rate",
-    "actors_alive",
-    "eval_success",
-    "episode_length",  # mean control steps of the episodes in the last update
-    "episode_length_s",  # the same in seconds
-    "fall_rate",  # fraction of those episodes that ended by termination (failure)
-    "disc_demo_logit",  # mean discriminator logit on demo / agent samples
-    "disc_agent_logit",
-    *PPO_COLUMNS,
-)
+# The columns of a new run's file: named as in `physhsi.metric_keys` (and the learner, and the dashboard).
+DEFAULT_COLUMNS = mk.CSV_COLUMNS
 
 
 class MetricsLog:
@@ -60,7 +40,7 @@ class MetricsLog:
         """Writes one row; unknown keys are ignored, missing ones left empty, NaN written empty."""
         cells = []
         for col in self.columns:
-            value = row.get(col)
+            value = row.get(mk.LEGACY_COLUMNS.get(col, col))
             if value is None or (isinstance(value, float) and math.isnan(value)):
                 cells.append("")
             else:
@@ -78,7 +58,12 @@ class MetricsLog:
                 pass
         if not last:
             return None
-        return {name: _number(cell) for name, cell in zip(self.columns, last, strict=False)}
+        return {_current(name): _number(cell) for name, cell in zip(self.columns, last, strict=False)}
+
+
+def _current(column: str) -> str:
+    """Returns today's key of a metrics.csv column (the same name unless it was renamed since)."""
+    return mk.LEGACY_COLUMNS.get(column, column)
 
 
 def _number(cell: str) -> float:
@@ -89,7 +74,10 @@ def _number(cell: str) -> float:
 
 
 def read_metrics(run_dir: str | Path) -> dict[str, list[float]]:
-    """Returns column -> values (NaN for empty cells) from `run_dir/metrics.csv`; DataError if unreadable."""
+    """Returns column -> values (NaN for empty cells) from `run_dir/metrics.csv`; DataError if unreadable.
+
+    A renamed column of an older file comes back under today's key (`metric_keys.LEGACY_COLUMNS`).
+    """
     path = Path(run_dir) / METRICS_FILE
     if not path.is_file():
         raise DataError(f"{path}: no metrics file (is {run_dir} a physhsi run directory?)")
@@ -98,13 +86,13 @@ def read_metrics(run_dir: str | Path) -> dict[str, list[float]]:
         header = next(reader, None)
         if not header:
             raise DataError(f"{path}: empty metrics file")
-        data: dict[str, list[float]] = {name: [] for name in header}
+        data: dict[str, list[float]] = {_current(name): [] for name in header}
         for line_no, row in enumerate(reader, start=2):
             if len(row) != len(header):
                 raise DataError(f"{path}: line {line_no} has {len(row)} cells, header has {len(header)}")
             for name, cell in zip(header, row, strict=True):
                 try:
-                    data[name].append(float(cell) if cell else math.nan)
+                    data[_current(name)].append(float(cell) if cell else math.nan)
                 except ValueError as exc:
                     raise DataError(
                         f"{path}: line {line_no}, column '{name}': not a number: {cell!r}"

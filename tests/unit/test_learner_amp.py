@@ -12,12 +12,14 @@ from learner.amp import (
     disc_accuracy,
     disc_bce_loss,
     gradient_penalty,
+    mixed_reward,
     squared_weights,
     style_reward,
     total_reward,
 )
 from learner.ppo import bounds_loss, normalize_advantages, ppo_clip_loss
 from learner.replay import SampleBuffer
+from physhsi.config import AMPConfig
 from physhsi.errors import DataError
 
 
@@ -132,3 +134,10 @@ def test_alive_bonus_makes_falling_cost_return() -> None:
     assert start_return(0.6, 89, 0.0) > start_return(0.24, 300, 0.0)
     assert start_return(0.6, 89, 0.25) < start_return(0.24, 300, 0.25)
     assert total_reward(torch.ones(2), torch.ones(2), 0.5, 0.5, 0.0).tolist() == [1.0, 1.0]
+
+
+def test_mixed_reward_is_total_reward_under_the_config_weights() -> None:
+    amp = AMPConfig(task_reward_weight=0.3, style_reward_weight=0.7, alive_bonus=0.1)
+    task, style = torch.tensor([1.0, 2.0]), torch.tensor([0.5, 0.0])
+    expected = total_reward(task, style, 0.3, 0.7, 0.1)
+    assert torch.equal(mixed_reward(task, style, amp), expected)

@@ -22,7 +22,7 @@ def _fill(run: Path, rows: int = 20) -> None:
                 "samples_trained": 1000 * i,
                 "task_reward": 0.1 * i,
                 "style_reward": 1.0 - 0.01 * i,
-                "disc_acc_demo": 0.9,
+                "disc_demo_acc": 0.9,
                 "samples_per_s": 500.0 + i,
                 "eval_success": None if i % 5 else 0.05 * i,
                 "not_a_column": 3,
@@ -140,7 +140,9 @@ def test_plot_of_an_old_csv_without_the_new_columns(tmp_path: Path) -> None:
         doc = _status_doc(i)
         doc.pop("ppo")  # and by an older learner without the section
         log.append(_metrics_row(doc, float(i)))
-    assert set(read_metrics(tmp_path)) == set(old_columns)
+    data = read_metrics(tmp_path)  # the renamed column comes back under today's key, filled
+    assert set(data) == {*old_columns, "disc_demo_acc"} - {"disc_acc_demo"}
+    assert data["disc_demo_acc"] == [0.9] * 10
     img = np.asarray(Image.open(plot_run(tmp_path, tmp_path / "old.png")).convert("RGB"))
     assert img.shape[0] > 600 and _panel_pixels(img) > 200
 
