@@ -15,6 +15,7 @@ from typing import Protocol
 import numpy as np
 
 from physhsi.fragment import Fragment
+from physhsi.humanoid.constants import NUM_DOFS
 
 
 class StepLike(Protocol):
@@ -132,7 +133,7 @@ def collect_fragment(
     """
     m = envs.num_envs
     obs_buf = np.empty((horizon + 1, m, obs.shape[-1]), np.float32)
-    act_buf = np.empty((horizon, m, 28), np.float32)
+    act_buf = np.empty((horizon, m, NUM_DOFS), np.float32)
     logp_buf = np.empty((horizon, m), np.float32)
     rew_buf = np.empty((horizon, m), np.float32)
     term_buf = np.empty((horizon, m), bool)

@@ -39,6 +39,7 @@ import numpy as np
 
 from physhsi.config import Config, load_config
 from physhsi.fragment import Fragment
+from physhsi.humanoid.constants import NUM_DOFS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -106,10 +107,10 @@ def raw_env_rate(cfg: Config, num_envs: int, seconds: float) -> float:
     rng = np.random.default_rng(0)
     envs.reset()
     for _ in range(5):
-        envs.step(rng.uniform(-1.0, 1.0, (num_envs, 28)).astype(np.float32))
+        envs.step(rng.uniform(-1.0, 1.0, (num_envs, NUM_DOFS)).astype(np.float32))
     steps, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < seconds:
-        envs.step(rng.uniform(-1.0, 1.0, (num_envs, 28)).astype(np.float32))
+        envs.step(rng.uniform(-1.0, 1.0, (num_envs, NUM_DOFS)).astype(np.float32))
         steps += 1
     return steps * num_envs / (time.perf_counter() - t0)
 
@@ -124,7 +125,7 @@ def build_core(cfg: Config, kind: str) -> Any:
     if kind == "sink":
         # `cores.sink_core` serves `synthetic.mlp_arrays`, which lack 'obs_norm.count', so real actors cannot
         # load them (DataError in PolicyNet.load_state_dict); serve a real PolicyNet's state instead.
-        net = PolicyNet(obs_dim, 28, cfg.ppo.policy_hidden, cfg.ppo.action_log_std)
+        net = PolicyNet(obs_dim, NUM_DOFS, cfg.ppo.policy_hidden, cfg.ppo.action_log_std)
         return SinkCore(PolicyState.from_module(net, 0).arrays, cfg.ppo.batch_samples)
     return learner_core(cfg, obs_dim, amp_dim, resume=False)[0]
 

@@ -21,11 +21,12 @@ from learner.learner import Learner
 from physhsi.config import Config
 from physhsi.config.loader import build
 from physhsi.fragment import Fragment
+from physhsi.humanoid.constants import NUM_DOFS
 from physhsi.models import InferencePolicy
 
 OBS_DIM = 114 + 40  # 114-D humanoid state + ~40-D object/goal features
 AMP_DIM = 228  # two 114-D states (s_t, s_t+1)
-ACTION_DIM = 28
+ACTION_DIM = NUM_DOFS
 
 
 class MatmulFlops(TorchDispatchMode):

@@ -42,6 +42,7 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
 from physhsi.config import Config, load_config  # noqa: E402
+from physhsi.humanoid.constants import NUM_DOFS  # noqa: E402
 
 DIFFERENCES = (
     "RLlib's PPO trains no AMP discriminator and computes no style reward, while our learner does both on "
@@ -153,7 +154,7 @@ class VecEnvAdapter(gym.vector.VectorEnv):
         self.vec = make_vec_env(cfg.task.name, cfg, num_envs, seed=seed, reset_state_sampler=rsi_sampler(cfg))
         self.num_envs = num_envs
         self.single_observation_space = gym.spaces.Box(-np.inf, np.inf, (self.vec.obs_dim,), np.float32)
-        self.single_action_space = gym.spaces.Box(-1.0, 1.0, (28,), np.float32)
+        self.single_action_space = gym.spaces.Box(-1.0, 1.0, (NUM_DOFS,), np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.metadata = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}

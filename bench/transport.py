@@ -37,6 +37,7 @@ from learner.service.weights import GrpcWeightSource, WeightSource
 from learner.service.weights_redis import RedisWeightSink, RedisWeightSource, redis_client
 from physhsi.config import Config
 from physhsi.config.loader import with_values
+from physhsi.humanoid.constants import NUM_DOFS
 
 OBS, AMP, T, M = 150, 228, 32, 16
 
@@ -207,7 +208,7 @@ def main() -> int:
         print(
             f"| {n} | {r['fragments_per_s']:.1f} | {r['Bps'] / 1e6:.1f} | {r['Bps'] / base['encode_Bps']:.2f} |"
         )
-    arrays = mlp_arrays(np.random.default_rng(0), OBS, (1024, 512), 28)
+    arrays = mlp_arrays(np.random.default_rng(0), OBS, (1024, 512), NUM_DOFS)
     mb = sum(a.nbytes for a in arrays.values()) / 1e6
     print(f"\nweight broadcast, {mb:.2f} MB policy, {rounds} rounds (worst subscriber per round)")
     print("\n| subscribers | gRPC | Redis |\n|---|---|---|")

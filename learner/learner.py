@@ -29,6 +29,7 @@ from physhsi import metric_keys as mk
 from physhsi.config import Config
 from physhsi.errors import DataError
 from physhsi.fragment import Fragment, ValueBounds
+from physhsi.humanoid.constants import NUM_DOFS
 from physhsi.models import Networks, PolicyState, gaussian_logp
 from physhsi.seeding import derive_seed
 
@@ -79,7 +80,7 @@ class Learner:
         demo_sampler: DemoSampler,
         device: str = "cpu",
         *,
-        action_dim: int = 28,
+        action_dim: int = NUM_DOFS,
     ) -> None:
         self.cfg = cfg
         self.obs_dim, self.amp_dim, self.action_dim = obs_dim, amp_dim, action_dim

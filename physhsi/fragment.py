@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from physhsi.errors import DataError
+from physhsi.humanoid.constants import NUM_DOFS
 
 
 @dataclass(frozen=True)
@@ -105,7 +106,7 @@ class Fragment:
         self,
         obs_dim: int | None = None,
         amp_dim: int | None = None,
-        action_dim: int = 28,
+        action_dim: int = NUM_DOFS,
         bounds: ValueBounds | None = None,
     ) -> None:
         """Raises DataError naming the first field whose shape, dtype or values are wrong.

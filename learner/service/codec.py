@@ -15,6 +15,7 @@ from google.protobuf.message import DecodeError
 from learner.service.ids import check_id
 from physhsi.errors import DataError
 from physhsi.fragment import Fragment, ValueBounds
+from physhsi.humanoid.constants import NUM_DOFS
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
 
 FRAGMENT_SCHEMA_VERSION = 1
@@ -165,7 +166,7 @@ def decode_fragment(
     msg: fragment_pb2.TrajectoryFragment,
     obs_dim: int | None = None,
     amp_dim: int | None = None,
-    action_dim: int = 28,
+    action_dim: int = NUM_DOFS,
     bounds: ValueBounds | None = None,
 ) -> Fragment:
     """Returns the validated Fragment carried by `msg` (arrays [T, M, D] as in physhsi.fragment).
@@ -190,7 +191,7 @@ def decode_fragment(
 
 
 def decode_fragment_bytes(
-    data: bytes, obs_dim: int | None = None, amp_dim: int | None = None, action_dim: int = 28
+    data: bytes, obs_dim: int | None = None, amp_dim: int | None = None, action_dim: int = NUM_DOFS
 ) -> Fragment:
     """Returns the validated Fragment serialized in `data`; raises DataError for anything malformed."""
     msg = fragment_pb2.TrajectoryFragment()

@@ -21,6 +21,7 @@ from learner.service.trainer_loop import Checkpointer
 from learner.service.version_mark import version_after_restart
 from physhsi.config import Config
 from physhsi.errors import ConfigError
+from physhsi.humanoid.constants import NUM_DOFS
 
 log = logging.getLogger(__name__)
 
@@ -50,7 +51,7 @@ def resolve_dims(cfg: Config, obs_dim: int | None = None, amp_dim: int | None = 
 
 def sink_core(cfg: Config, obs_dim: int, seed: int = 0) -> SinkCore:
     """Returns a SinkCore serving a policy-shaped MLP (cfg.ppo.policy_hidden) that never trains."""
-    arrays = mlp_arrays(np.random.default_rng(seed), obs_dim, cfg.ppo.policy_hidden, 28)
+    arrays = mlp_arrays(np.random.default_rng(seed), obs_dim, cfg.ppo.policy_hidden, NUM_DOFS)
     return SinkCore(arrays, cfg.ppo.batch_samples)
 
 

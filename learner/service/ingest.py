@@ -30,6 +30,7 @@ from learner.service.stats import StatusTracker
 from physhsi.config import PPOConfig, ServiceConfig
 from physhsi.errors import DataError
 from physhsi.fragment import Fragment, ValueBounds
+from physhsi.humanoid.constants import NUM_DOFS
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
 
 SEEN_WINDOW = ServiceConfig().seq_window  # default seq window: seqs remembered per (actor, incarnation)
@@ -52,7 +53,7 @@ class FragmentDims:
 
     obs: int
     amp: int
-    action: int = 28
+    action: int = NUM_DOFS
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,7 @@ from learner.service.weights_redis import RedisWeightSink, redis_client
 from learner.service.wire import SERVICE_NAME, add_health_servicer, add_learner_servicer
 from physhsi.config import ActorsConfig, Config, LearnerConfig, PPOConfig, ServiceConfig
 from physhsi.errors import ConfigError
+from physhsi.humanoid.constants import NUM_DOFS
 
 log = logging.getLogger(__name__)
 
@@ -44,7 +45,9 @@ class ServiceOptions:
     learner: LearnerConfig = field(default_factory=LearnerConfig)
 
     @classmethod
-    def from_config(cls, cfg: Config, obs_dim: int, amp_dim: int, action_dim: int = 28) -> ServiceOptions:
+    def from_config(
+        cls, cfg: Config, obs_dim: int, amp_dim: int, action_dim: int = NUM_DOFS
+    ) -> ServiceOptions:
         """Returns the options of `cfg` (its service/actors/ppo/learner sections) for fragments of these dims."""
         dims = FragmentDims(obs_dim, amp_dim, action_dim)
         return cls(dims, cfg.service, cfg.actors, cfg.ppo, cfg.learner)

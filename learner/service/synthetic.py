@@ -7,6 +7,7 @@ import itertools
 import numpy as np
 
 from physhsi.fragment import Fragment
+from physhsi.humanoid.constants import NUM_DOFS
 
 
 def synthetic_fragment(
@@ -20,7 +21,7 @@ def synthetic_fragment(
     envs: int = 16,
     obs_dim: int = 150,
     amp_dim: int = 228,
-    action_dim: int = 28,
+    action_dim: int = NUM_DOFS,
     task: str = "sit",
     timeout_prob: float = 0.02,
 ) -> Fragment:
