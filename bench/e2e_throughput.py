@@ -6,7 +6,7 @@ Real processes: a local Ray cluster started by this script, `actors.ray_actor.Ro
 by `actors.pool.ActorPool` (what `learner.driver.train` runs), and the learner service (gRPC on loopback,
 ingest pipeline, training thread) in this process, as in `physhsi train`. Two learner cores:
 
-* `sink`  - collection only: `learner.service.cores.sink_core` (re-versions fixed weights, never trains);
+* `sink`  - collection only: `learner.service.core_factory.sink_core` (re-versions fixed weights, never trains);
 * `train` - the real `Learner` (PPO + scene-conditioned AMP discriminator) built like `physhsi train`.
 
 Both are wrapped in `LagCore`, which records at each ingest the learner version minus the fragment's policy
@@ -117,13 +117,13 @@ def raw_env_rate(cfg: Config, num_envs: int, seconds: float) -> float:
 
 def build_core(cfg: Config, kind: str) -> Any:
     """Returns the `sink` or `train` core (as `physhsi learner --core sink` / `physhsi train` build them)."""
-    from learner.service.cores import learner_core, resolve_dims
-    from learner.service.sink_core import SinkCore
+    from learner.service.core_factory import learner_core, resolve_dims
+    from learner.service.sink_learner import SinkCore
     from physhsi.models import PolicyNet, PolicyState
 
     obs_dim, amp_dim = resolve_dims(cfg)
     if kind == "sink":
-        # `cores.sink_core` serves `synthetic.mlp_arrays`, which lack 'obs_norm.count', so real actors cannot
+        # `core_factory.sink_core` serves `synthetic.mlp_arrays`, which lack 'obs_norm.count', so real actors cannot
         # load them (DataError in PolicyNet.load_state_dict); serve a real PolicyNet's state instead.
         net = PolicyNet(obs_dim, NUM_DOFS, cfg.ppo.policy_hidden, cfg.ppo.action_log_std)
         return SinkCore(PolicyState.from_module(net, 0).arrays, cfg.ppo.batch_samples)
@@ -192,7 +192,7 @@ def run_plan(cfg: Config, seconds: float) -> list[Window]:
     from actors.pool import ActorPool
     from actors.ray_actor import RolloutActor
     from actors.worker import WorkerOptions
-    from learner.service.cores import resolve_dims
+    from learner.service.core_factory import resolve_dims
     from learner.service.server import LearnerService, ServiceOptions
     from physhsi.config.loader import with_values
 

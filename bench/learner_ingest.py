@@ -289,7 +289,7 @@ def main() -> None:
     cfg = dataclasses.replace(
         cfg, learner=dataclasses.replace(cfg.learner, run_dir=tempfile.mkdtemp(prefix="ingest_"))
     )
-    from learner.service.cores import resolve_dims
+    from learner.service.core_factory import resolve_dims
 
     obs_dim, amp_dim = resolve_dims(cfg)
     shapes = Shapes(cfg.ppo.horizon, cfg.actors.envs_per_actor, obs_dim, amp_dim, cfg.task.name)

@@ -31,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from learner.service.client import LearnerClient
 from learner.service.codec import decode_fragment_bytes, encode_fragment
 from learner.service.server import LearnerService, ServiceOptions
-from learner.service.sink_core import SinkCore
+from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from learner.service.weights import GrpcWeightSource, WeightSource
 from learner.service.weights_redis import RedisWeightSink, RedisWeightSource, redis_client

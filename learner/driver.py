@@ -197,7 +197,7 @@ class LocalLearner:
     """The learner service running inside the driver process."""
 
     def __init__(self, cfg: Config, resume: bool) -> None:
-        from learner.service.cores import build_service
+        from learner.service.core_factory import build_service
 
         self.service = build_service(cfg, resume).start()
         self.status_port = self.service.status_port

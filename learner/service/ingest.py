@@ -26,7 +26,7 @@ from functools import cached_property
 from learner.service.codec import decode_fragment
 from learner.service.control import ActorRecord, ControlState
 from learner.service.ids import check_id
-from learner.service.stats import StatusTracker
+from learner.service.status.tracker import StatusTracker
 from physhsi.config import PPOConfig, ServiceConfig
 from physhsi.errors import DataError
 from physhsi.fragment import Fragment, ValueBounds

@@ -18,7 +18,8 @@ from learner.service.ingest import FragmentDims, IngestLimits, IngestPipeline
 from learner.service.limits import ConcurrencyLimits, StreamBudget
 from learner.service.previews import PreviewStore
 from learner.service.servicer import LearnerServicer, ServicerSettings
-from learner.service.stats import StatusTracker, build_status
+from learner.service.status.document import build_status
+from learner.service.status.tracker import StatusTracker
 from learner.service.status_http import StatusHTTPServer
 from learner.service.trainer_loop import Checkpointer, Core, TrainingLoop, core_counters
 from learner.service.version_mark import VersionMarkSink

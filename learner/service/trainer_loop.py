@@ -16,7 +16,7 @@ import numpy as np
 
 from learner.service.control import ControlState
 from learner.service.ingest import IngestPipeline
-from learner.service.stats import StatusTracker
+from learner.service.status.tracker import StatusTracker
 from learner.service.weights import WeightSink
 from physhsi.errors import DataError
 from physhsi.fragment import Fragment

@@ -85,7 +85,7 @@ def _start_eval(args: argparse.Namespace, cfg: Config, service: Any) -> Periodic
 
 def run(args: argparse.Namespace) -> int:
     """Serves until SIGINT/SIGTERM (returns 0) or until the training loop fails (returns 1)."""
-    from learner.service.cores import build_service
+    from learner.service.core_factory import build_service
 
     if args.eval_every and args.core == "sink":
         raise ConfigError("--eval-every: the sink core trains nothing and writes no checkpoints to evaluate")

@@ -22,9 +22,9 @@ import numpy as np
 import pytest
 
 from actors.worker import WorkerOptions, run_worker
-from learner.service.cores import learner_core, resolve_dims
+from learner.service.core_factory import learner_core, resolve_dims
 from learner.service.server import LearnerService, ServiceOptions
-from learner.service.sink_core import SinkCore
+from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays
 from physhsi.config import load_config
 from tests.service_options import service_options

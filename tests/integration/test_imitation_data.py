@@ -83,7 +83,7 @@ def test_object_bearing_fixes_the_random_placement() -> None:
 
 
 def test_warm_start_makes_the_fresh_policy_imitate() -> None:
-    from learner.service.cores import learner_core
+    from learner.service.core_factory import learner_core
 
     cfg = load_config("configs/smoke.yaml", ["env.rsi_prob=1.0", "ppo.bc_starts=12", "ppo.bc_epochs=30"])
     obs, act = tracking_pairs(cfg, starts=12, seed=cfg.env.seed)

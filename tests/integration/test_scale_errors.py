@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from learner.service.server import LearnerService
-from learner.service.sink_core import SinkCore
+from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays
 from physhsi.cli.main import main
 from tests.service_options import service_options

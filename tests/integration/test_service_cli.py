@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from learner.service.client import LearnerClient
-from learner.service.cores import resolve_dims
+from learner.service.core_factory import resolve_dims
 from learner.service.synthetic import synthetic_fragment
 from physhsi.config import load_config
 from tests.integration.train_support import wait_for

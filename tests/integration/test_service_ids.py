@@ -21,7 +21,7 @@ from redis_server import RedisServer, redis_server  # noqa: F401  (fixture)
 from learner.service.client import LearnerClient
 from learner.service.codec import encode_fragment
 from learner.service.server import LearnerService
-from learner.service.sink_core import SinkCore
+from learner.service.sink_learner import SinkCore
 from learner.service.status_http import StatusHTTPServer
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.cli.main import main as cli_main

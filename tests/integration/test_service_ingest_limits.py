@@ -19,7 +19,7 @@ from train_support import wait_for
 from learner.service.client import LearnerClient
 from learner.service.codec import encode_fragment, encode_tensor
 from learner.service.server import LearnerService
-from learner.service.sink_core import SinkCore
+from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from learner.service.wire import HEALTH_SERVICE_NAME, METHODS, SERVICE_NAME
 from physhsi.config import load_config

@@ -11,7 +11,7 @@ import numpy as np
 from learner.checkpoint import list_checkpoints, read_checkpoint
 from learner.learner import Learner
 from learner.service.client import LearnerClient
-from learner.service.cores import checkpointer_for
+from learner.service.core_factory import checkpointer_for
 from learner.service.server import LearnerService
 from learner.service.synthetic import synthetic_fragment
 from physhsi.config import load_config

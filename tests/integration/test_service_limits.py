@@ -15,7 +15,7 @@ from learner.service.client import LearnerClient
 from learner.service.health import SERVING
 from learner.service.limits import SPARE_STREAMS, STREAMS_PER_ACTOR, ConcurrencyLimits
 from learner.service.server import LearnerService
-from learner.service.sink_core import SinkCore
+from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays
 from protos.physhsi.v1 import learner_pb2
 from tests.service_options import service_options

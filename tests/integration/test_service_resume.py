@@ -18,7 +18,7 @@ import pytest
 from learner.checkpoint import list_checkpoints
 from learner.service.client import LearnerClient
 from learner.service.codec import encode_fragment
-from learner.service.cores import build_service, resolve_dims
+from learner.service.core_factory import build_service, resolve_dims
 from learner.service.synthetic import synthetic_fragment
 from learner.service.version_mark import read_mark
 from physhsi.config import Config, load_config

@@ -14,7 +14,7 @@ from learner.service.client import LearnerClient, LearnerRejected
 from learner.service.codec import FRAGMENT_SCHEMA_VERSION, encode_fragment, encode_tensor
 from learner.service.health import SERVING
 from learner.service.server import LearnerService
-from learner.service.sink_core import SinkCore
+from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.errors import ConfigError, DataError
 from protos.physhsi.v1 import fragment_pb2

@@ -16,8 +16,8 @@ from prometheus_client.parser import text_string_to_metric_families
 from learner.service.client import LearnerClient
 from learner.service.codec import encode_fragment
 from learner.service.server import LearnerService
-from learner.service.sink_core import SinkCore
-from learner.service.stats import STATUS_SCHEMA_VERSION
+from learner.service.sink_learner import SinkCore
+from learner.service.status.document import STATUS_SCHEMA_VERSION
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.cli.main import main
 from physhsi.fragment import Fragment

@@ -14,7 +14,7 @@ import pytest
 from learner.service.client import LearnerClient, LearnerRejected
 from learner.service.codec import encode_fragment
 from learner.service.server import LearnerService
-from learner.service.sink_core import SinkCore
+from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.fragment import Fragment
 from tests.service_options import service_options

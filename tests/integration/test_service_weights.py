@@ -12,7 +12,7 @@ from redis_server import RedisServer, redis_server  # noqa: F401  (fixture)
 from learner.service.client import LearnerClient
 from learner.service.codec import encode_fragment
 from learner.service.server import LearnerService
-from learner.service.sink_core import SinkCore
+from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from learner.service.weights_redis import RedisWeightSink, RedisWeightSource, redis_client
 from tests.service_options import service_options

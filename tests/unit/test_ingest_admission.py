@@ -9,7 +9,7 @@ from learner.service.codec import encode_fragment
 from learner.service.control import ControlState
 from learner.service.ingest import FragmentDims, IngestLimits, IngestPipeline
 from learner.service.server import ServiceOptions
-from learner.service.stats import StatusTracker
+from learner.service.status.tracker import StatusTracker
 from learner.service.synthetic import synthetic_fragment
 from physhsi.config import Config, PPOConfig, ServiceConfig
 from protos.physhsi.v1 import fragment_pb2, learner_pb2

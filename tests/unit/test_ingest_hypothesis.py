@@ -21,7 +21,7 @@ from learner.service.codec import EPISODE_TENSORS, decode_fragment, encode_fragm
 from learner.service.control import ControlState
 from learner.service.ids import MAX_ID_CHARS
 from learner.service.ingest import MAX_SEQ, SEEN_WINDOW, FragmentDims, IngestLimits, IngestPipeline
-from learner.service.stats import StatusTracker
+from learner.service.status.tracker import StatusTracker
 from learner.service.synthetic import synthetic_fragment
 from physhsi.config import ServiceConfig
 from physhsi.errors import DataError

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from learner.service.stats import StatusTracker, build_status
+from learner.service.status.document import build_status
+from learner.service.status.tracker import StatusTracker
 from physhsi import metric_keys as mk
 from physhsi.run.metrics_log import MetricsLog, read_metrics
 from tests.unit.test_learner_core import make_fragment, new_learner

@@ -77,7 +77,7 @@ def test_reopening_a_fuller_directory_prunes_to_keep(tmp_path: Path) -> None:
 
 def test_the_folder_is_made_by_the_first_add_not_before(tmp_path: Path) -> None:
     from learner.service.server import LearnerService
-    from learner.service.sink_core import SinkCore
+    from learner.service.sink_learner import SinkCore
     from learner.service.synthetic import mlp_arrays
     from tests.service_options import service_options
 

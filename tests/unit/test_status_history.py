@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from learner.service.control import ControlState
-from learner.service.stats import STATUS_SCHEMA_VERSION, StatusTracker, build_status
+from learner.service.status.document import STATUS_SCHEMA_VERSION, build_status
+from learner.service.status.tracker import StatusTracker
+from learner.service.status.trends import EPISODE_WINDOW, EpisodeWindow, HistoryRing
 from learner.service.status_http import dashboard_html, status_metrics
-from learner.service.trends import EPISODE_WINDOW, EpisodeWindow, HistoryRing
 from physhsi.errors import DataError
 
 

@@ -1,6 +1,6 @@
 """Learning-progress state behind the status document's `episodes` and `eval` sections and GET /history.
 
-Plain containers without locking: `learner.service.stats.StatusTracker` owns them and holds its lock around
+Plain containers without locking: `learner.service.status.tracker.StatusTracker` owns them and holds its lock around
 every call.
 """
 

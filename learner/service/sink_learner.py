@@ -1,4 +1,5 @@
-"""A transport-only learner core: it accepts fragments and re-versions fixed weights without training.
+"""The sink learner: a transport-only learner core that accepts fragments and re-versions fixed weights,
+without training.
 
 It implements the same duck-typed interface as `learner.learner.Learner` (ingest / ready / update /
 policy_state / counters dict), so the service, the transport benchmark and the service tests can run the whole

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from learner.service.cores import sink_core
+from learner.service.core_factory import sink_core
 from physhsi.config import load_config
 from physhsi.models import InferencePolicy, PolicyState
 

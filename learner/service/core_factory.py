@@ -1,13 +1,13 @@
-"""Building the learner core for the service: dims, the real Learner (+ checkpoints) or the transport sink.
+"""Builds the learner core for the service (dims, the real Learner + checkpoints, or the transport sink)
+and the unstarted service around it.
 
-The env package owns the observation layout; the service asks it through `physhsi.envs.observation_dims`
-and the AMP demo source through `physhsi.envs.demo_sampler` when those exist, else explicit dims
-(`physhsi learner --obs-dim/--amp-dim`) are required.
+The env package owns the observation layout and the AMP demo source: the service asks it through
+`physhsi.envs.observation_dims` (unless `physhsi learner --obs-dim/--amp-dim` give both sizes) and
+`physhsi.envs.demo_sampler`, imported where a core needs them (the package loads MuJoCo and the scenes).
 """
 
 from __future__ import annotations
 
-import importlib
 import logging
 import time
 from pathlib import Path
@@ -15,38 +15,25 @@ from typing import Any
 
 import numpy as np
 
-from learner.service.sink_core import SinkCore
+from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays
 from learner.service.trainer_loop import Checkpointer
 from learner.service.version_mark import version_after_restart
 from physhsi.config import Config
-from physhsi.errors import ConfigError
 from physhsi.humanoid.constants import NUM_DOFS
 
 log = logging.getLogger(__name__)
 
 
-def _env_hook(name: str) -> Any:
-    try:
-        module = importlib.import_module("physhsi.envs")
-    except ImportError:
-        return None
-    return getattr(module, name, None)
-
-
 def resolve_dims(cfg: Config, obs_dim: int | None = None, amp_dim: int | None = None) -> tuple[int, int]:
-    """Returns (obs_dim, amp_dim): the CLI values, else `physhsi.envs.observation_dims(cfg)`."""
+    """Returns (obs_dim, amp_dim): the CLI values where given (> 0), else `physhsi.envs.observation_dims(cfg)`."""
     obs, amp = obs_dim or 0, amp_dim or 0
     if obs > 0 and amp > 0:
         return obs, amp
-    hook = _env_hook("observation_dims")
-    if hook is not None:
-        env_obs, env_amp = hook(cfg)
-        return obs or int(env_obs), amp or int(env_amp)
-    raise ConfigError(
-        "observation sizes unknown (physhsi.envs.observation_dims is not available); "
-        "pass --obs-dim and --amp-dim"
-    )
+    from physhsi.envs import observation_dims
+
+    env_obs, env_amp = observation_dims(cfg)
+    return obs or int(env_obs), amp or int(env_amp)
 
 
 def sink_core(cfg: Config, obs_dim: int, seed: int = 0) -> SinkCore:
@@ -85,14 +72,9 @@ def learner_core(cfg: Config, obs_dim: int, amp_dim: int, resume: bool) -> tuple
     """Returns (Learner, checkpointer); with `resume` the newest checkpoint in cfg.learner.run_dir is loaded."""
     from learner.checkpoint import load_newest_learner, remove_orphan_temps
     from learner.learner import Learner
+    from physhsi.envs import demo_sampler
 
-    make_sampler = _env_hook("demo_sampler")
-    if make_sampler is None:
-        raise ConfigError(
-            "learner core: no AMP demo source (physhsi.envs.demo_sampler is not available yet); "
-            "use --core sink to serve the transport only"
-        )
-    sampler = make_sampler(cfg)
+    sampler = demo_sampler(cfg)
     run_dir = cfg.learner.run_dir
     remove_orphan_temps(run_dir)  # a crash mid-write leaves one; nothing else ever deletes it
     loaded = load_newest_learner(run_dir, sampler, cfg.learner.device, cfg) if resume else None

@@ -1,6 +1,7 @@
 """Learner-side counters and sliding-window rates behind GET /status, /metrics and the GetStatus RPC.
 
-The document layout is versioned (`STATUS_SCHEMA_VERSION`) and described in docs/status-schema.md.
+`StatusTracker` is fed by the servicer and the training loop; `progress_sections` are the learning-progress
+sections that the status document (`learner.service.status.document`) and the history points share.
 """
 
 from __future__ import annotations
@@ -14,11 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from learner.service.control import ControlState
-from learner.service.trends import HISTORY_POINTS, EpisodeWindow, EvalResult, HistoryRing, eval_section
+from learner.service.status.trends import HISTORY_POINTS, EpisodeWindow, EvalResult, HistoryRing, eval_section
 from physhsi import metric_keys as mk
 
-STATUS_SCHEMA_VERSION = 2
 _KEEP_SECONDS = 60.0
 
 
@@ -256,7 +255,7 @@ def _from_update(last: dict[str, float]) -> dict[str, dict[str, float | None]]:
     return sections
 
 
-def _progress(tracker: StatusTracker) -> dict[str, Any]:
+def progress_sections(tracker: StatusTracker) -> dict[str, Any]:
     """Returns the learning-progress sections shared by the status document and history points.
 
     The caller holds `tracker.lock` (the rate windows and the episode window are not locked themselves).
@@ -288,7 +287,7 @@ def _history_point(tracker: StatusTracker, now: float, weight_version: int) -> d
 
     The caller holds `tracker.lock`.
     """
-    t, p = tracker.totals, _progress(tracker)
+    t, p = tracker.totals, progress_sections(tracker)
     return {
         "time": now,
         "weight_version": weight_version,
@@ -303,87 +302,4 @@ def _history_point(tracker: StatusTracker, now: float, weight_version: int) -> d
         "episodes": {key: p["episodes"][key] for key in _HISTORY_EPISODES},
         "ppo": p["ppo"],
         "eval": {"success_rate": p["eval"]["success_rate"]},
-    }
-
-
-def _actor_rows(
-    tracker: StatusTracker, control: ControlState, weight_version: int, stale_after: float
-) -> list:
-    now = tracker.clock()
-    stats = tracker.actor_stats()
-    rates = tracker.actor_rates(10.0)
-    rows = []
-    for rec in control.actors():
-        st = stats.get(rec.actor_id) or ActorStats(RateWindow(tracker.clock, now))
-        version = st.policy_version if st.policy_version >= 0 else rec.policy_version
-        rows.append(
-            {
-                "id": rec.actor_id,
-                "host": rec.host,
-                "envs": rec.num_envs,
-                "incarnation": rec.incarnation,
-                "last_seen": rec.last_seen,
-                "last_seen_age_s": round(now - rec.last_seen, 3),
-                "samples_per_second": round(rates.get(rec.actor_id, 0.0), 3),
-                "policy_version": version,
-                "policy_lag": (weight_version - version) if version >= 0 else None,
-                "fragments_accepted": st.fragments_accepted,
-                "samples_accepted": st.samples_accepted,
-                "duplicates": st.duplicates,
-                "stale_dropped": st.stale_dropped,
-                "rejects": st.rejects,
-                "rate_limited": st.rate_limited,
-                "last_reject": st.last_reject,
-                "restarts": rec.restarts,
-                "stale": now - rec.last_seen > stale_after,
-            }
-        )
-    return rows
-
-
-def build_status(
-    tracker: StatusTracker,
-    control: ControlState,
-    *,
-    weight_version: int,
-    queue_depth: int,
-    queue_capacity: int,
-    stale_after: float,
-    core_counters: dict[str, float] | None = None,
-) -> dict[str, Any]:
-    """Returns the status document (schema `STATUS_SCHEMA_VERSION`, see docs/status-schema.md)."""
-    t = tracker.totals
-    with tracker.lock:
-        last = dict(t.last_update)
-        totals = {k: v for k, v in vars(t).items() if isinstance(v, int)}
-        ckpt = t.last_checkpoint
-        progress = _progress(tracker)
-    return {
-        "schema_version": STATUS_SCHEMA_VERSION,
-        "time": tracker.clock(),
-        "uptime_s": round(tracker.clock() - tracker.started, 3),
-        "weight_version": weight_version,
-        "samples": {
-            "received": totals["samples_received"],
-            "accepted": totals["samples_accepted"],
-            "trained": totals["samples_trained"],
-            "per_second_10s": progress["per_second_10s"],
-            "per_second_60s": progress["per_second_60s"],
-        },
-        "fragments": {
-            k: totals[k] for k in Totals.__dataclass_fields__ if k in totals and "samples" not in k
-        },
-        "updates": totals["updates"],
-        "losses": {k: v for k, v in last.items() if k.endswith("_loss") or k.endswith("_bce")},
-        "rewards": progress["rewards"],
-        "discriminator": progress["discriminator"],
-        "episodes": progress["episodes"],
-        "ppo": progress["ppo"],
-        "eval": progress["eval"],
-        "queue": {"depth": queue_depth, "capacity": queue_capacity},
-        "last_checkpoint": ckpt,
-        "control": {"desired_actors": control.desired_actors, "paused": control.paused},
-        "last_update": last,
-        "core": dict(core_counters or {}),
-        "actors": _actor_rows(tracker, control, weight_version, stale_after),
     }
