@@ -44,7 +44,7 @@ _UNBOUNDED = ValueBounds(
 
 def _initial_action(cfg: Config, action_dim: int) -> np.ndarray | None:
     """Returns the humanoid's standing action [28] as the initial policy mean, or None (other problems)."""
-    from physhsi.humanoid.constants import NUM_DOFS, standing_action
+    from physhsi.humanoid.constants import standing_action
 
     return standing_action() if cfg.ppo.standing_init and action_dim == NUM_DOFS else None
 
