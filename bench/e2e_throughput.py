@@ -6,7 +6,7 @@ Real processes: a local Ray cluster started by this script, `actors.ray_actor.Ro
 by `actors.pool.ActorPool` (what `learner.driver.train` runs), and the learner service (gRPC on loopback,
 ingest pipeline, training thread) in this process, as in `physhsi train`. Two learner cores:
 
-* `sink`  - collection only: `learner.service.cores.sink_core` (re-versions fixed weights, never trains);
+* `sink`  - collection only: `learner.service.core_factory.sink_core` (re-versions fixed weights, never trains);
 * `train` - the real `Learner` (PPO + scene-conditioned AMP discriminator) built like `physhsi train`.
 
 Both are wrapped in `LagCore`, which records at each ingest the learner version minus the fragment's policy
@@ -39,6 +39,7 @@ import numpy as np
 
 from physhsi.config import Config, load_config
 from physhsi.fragment import Fragment
+from physhsi.humanoid.constants import NUM_DOFS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -106,25 +107,25 @@ def raw_env_rate(cfg: Config, num_envs: int, seconds: float) -> float:
     rng = np.random.default_rng(0)
     envs.reset()
     for _ in range(5):
-        envs.step(rng.uniform(-1.0, 1.0, (num_envs, 28)).astype(np.float32))
+        envs.step(rng.uniform(-1.0, 1.0, (num_envs, NUM_DOFS)).astype(np.float32))
     steps, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < seconds:
-        envs.step(rng.uniform(-1.0, 1.0, (num_envs, 28)).astype(np.float32))
+        envs.step(rng.uniform(-1.0, 1.0, (num_envs, NUM_DOFS)).astype(np.float32))
         steps += 1
     return steps * num_envs / (time.perf_counter() - t0)
 
 
 def build_core(cfg: Config, kind: str) -> Any:
     """Returns the `sink` or `train` core (as `physhsi learner --core sink` / `physhsi train` build them)."""
-    from learner.service.cores import learner_core, resolve_dims
-    from learner.service.sink_core import SinkCore
+    from learner.service.core_factory import learner_core, resolve_dims
+    from learner.service.sink_learner import SinkCore
     from physhsi.models import PolicyNet, PolicyState
 
     obs_dim, amp_dim = resolve_dims(cfg)
     if kind == "sink":
-        # `cores.sink_core` serves `synthetic.mlp_arrays`, which lack 'obs_norm.count', so real actors cannot
+        # `core_factory.sink_core` serves `synthetic.mlp_arrays`, which lack 'obs_norm.count', so real actors cannot
         # load them (DataError in PolicyNet.load_state_dict); serve a real PolicyNet's state instead.
-        net = PolicyNet(obs_dim, 28, cfg.ppo.policy_hidden, cfg.ppo.action_log_std)
+        net = PolicyNet(obs_dim, NUM_DOFS, cfg.ppo.policy_hidden, cfg.ppo.action_log_std)
         return SinkCore(PolicyState.from_module(net, 0).arrays, cfg.ppo.batch_samples)
     return learner_core(cfg, obs_dim, amp_dim, resume=False)[0]
 
@@ -191,7 +192,7 @@ def run_plan(cfg: Config, seconds: float) -> list[Window]:
     from actors.pool import ActorPool
     from actors.ray_actor import RolloutActor
     from actors.worker import WorkerOptions
-    from learner.service.cores import resolve_dims
+    from learner.service.core_factory import resolve_dims
     from learner.service.server import LearnerService, ServiceOptions
     from physhsi.config.loader import with_values
 

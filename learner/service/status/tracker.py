@@ -1,6 +1,7 @@
 """Learner-side counters and sliding-window rates behind GET /status, /metrics and the GetStatus RPC.
 
-The document layout is versioned (`STATUS_SCHEMA_VERSION`) and described in docs/status-schema.md.
+`StatusTracker` is fed by the servicer and the training loop; `progress_sections` are the learning-progress
+sections that the status document (`learner.service.status.document`) and the history points share.
 """
 
 from __future__ import annotations
@@ -14,11 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from learner.service.control import ControlState
-from learner.service.trends import HISTORY_POINTS, EpisodeWindow, EvalResult, HistoryRing, eval_section
-from physhsi.run.metrics_log import PPO_COLUMNS
+from learner.service.status.trends import HISTORY_POINTS, EpisodeWindow, EvalResult, HistoryRing, eval_section
+from physhsi import metric_keys as mk
 
-STATUS_SCHEMA_VERSION = 2
 _KEEP_SECONDS = 60.0
 
 
@@ -236,47 +235,51 @@ class StatusTracker:
             return {key: st.window.rate(window) for key, st in self._actors.items()}
 
 
-def _pick(metrics: dict[str, float], *keys: str) -> float | None:
-    for key in keys:
-        if key in metrics:
-            return float(metrics[key])
+def _pick(metrics: dict[str, float], key: str) -> float | None:
+    """Returns metrics[key] (or its older name, `UPDATE_ALIASES`) as float; None where neither is there."""
+    for name in (key, mk.UPDATE_ALIASES.get(key)):
+        if name is not None and name in metrics:
+            return float(metrics[name])
     return None
 
 
-# Learner metrics (`Learner.update` keys) shown under their own names in the status `ppo` section
-# (PPO_COLUMNS) and added to the `episodes` section; a key the core does not report shows as null.
-EPISODE_METRICS = ("episode_length", "episode_length_s", "fall_rate")
+def _from_update(last: dict[str, float]) -> dict[str, dict[str, float | None]]:
+    """Returns the status sections' fields taken from the last update (`metric_keys.FROM_UPDATE`).
+
+    {section: {field: value or None where the last update did not report it}}.
+    """
+    sections: dict[str, dict[str, float | None]] = {}
+    for key, path in mk.FROM_UPDATE.items():
+        section, name = path.split(".")
+        sections.setdefault(section, {})[name] = _pick(last, key)
+    return sections
 
 
-def _named(metrics: dict[str, float], keys: tuple[str, ...]) -> dict[str, float | None]:
-    """Returns {key: metrics[key] as float, or None where the last update did not report it}."""
-    return {key: _pick(metrics, key) for key in keys}
-
-
-def _progress(tracker: StatusTracker) -> dict[str, Any]:
+def progress_sections(tracker: StatusTracker) -> dict[str, Any]:
     """Returns the learning-progress sections shared by the status document and history points.
 
     The caller holds `tracker.lock` (the rate windows and the episode window are not locked themselves).
     """
     t = tracker.totals
-    last = t.last_update
+    fields = _from_update(t.last_update)
+    if not t.last_update:  # before the first update: the running mean of the fragments' goal reward
+        fields["rewards"]["task_mean"] = t.task_reward_mean
     return {
         "per_second_10s": round(tracker.window.rate(10.0), 3),
         "per_second_60s": round(tracker.window.rate(60.0), 3),
-        "rewards": {
-            "task_mean": _pick(last, "task_reward", "task_reward_mean") if last else t.task_reward_mean,
-            "style_mean": _pick(last, "style_reward", "style_reward_mean"),
-        },
-        "discriminator": {
-            "agent_accuracy": _pick(last, "disc_agent_acc", "disc_accuracy"),
-            "demo_accuracy": _pick(last, "disc_demo_acc"),
-            "agent_logit": _pick(last, "disc_agent_logit"),
-            "demo_logit": _pick(last, "disc_demo_logit"),
-        },
-        "episodes": {**tracker.episodes.section(), **_named(last, EPISODE_METRICS)},
-        "ppo": _named(last, PPO_COLUMNS),
+        "rewards": fields["rewards"],
+        "discriminator": fields["discriminator"],
+        "episodes": {**tracker.episodes.section(), **fields["episodes"]},
+        "ppo": fields["ppo"],
         "eval": eval_section(tracker.last_eval),
     }
+
+
+# The `episodes` fields of a history point (the window's success rate and the last update's fields).
+_HISTORY_EPISODES = (
+    "success_rate",
+    *(path.split(".")[1] for path in mk.FROM_UPDATE.values() if path.startswith("episodes.")),
+)
 
 
 def _history_point(tracker: StatusTracker, now: float, weight_version: int) -> dict[str, Any]:
@@ -284,8 +287,7 @@ def _history_point(tracker: StatusTracker, now: float, weight_version: int) -> d
 
     The caller holds `tracker.lock`.
     """
-    t, p = tracker.totals, _progress(tracker)
-    disc = p["discriminator"]
+    t, p = tracker.totals, progress_sections(tracker)
     return {
         "time": now,
         "weight_version": weight_version,
@@ -296,93 +298,8 @@ def _history_point(tracker: StatusTracker, now: float, weight_version: int) -> d
             "per_second_10s": p["per_second_10s"],
         },
         "rewards": p["rewards"],
-        "discriminator": {
-            key: disc[key] for key in ("demo_accuracy", "agent_accuracy", "demo_logit", "agent_logit")
-        },
-        "episodes": {key: p["episodes"][key] for key in ("success_rate", *EPISODE_METRICS)},
+        "discriminator": p["discriminator"],
+        "episodes": {key: p["episodes"][key] for key in _HISTORY_EPISODES},
         "ppo": p["ppo"],
         "eval": {"success_rate": p["eval"]["success_rate"]},
-    }
-
-
-def _actor_rows(
-    tracker: StatusTracker, control: ControlState, weight_version: int, stale_after: float
-) -> list:
-    now = tracker.clock()
-    stats = tracker.actor_stats()
-    rates = tracker.actor_rates(10.0)
-    rows = []
-    for rec in control.actors():
-        st = stats.get(rec.actor_id) or ActorStats(RateWindow(tracker.clock, now))
-        version = st.policy_version if st.policy_version >= 0 else rec.policy_version
-        rows.append(
-            {
-                "id": rec.actor_id,
-                "host": rec.host,
-                "envs": rec.num_envs,
-                "incarnation": rec.incarnation,
-                "last_seen": rec.last_seen,
-                "last_seen_age_s": round(now - rec.last_seen, 3),
-                "samples_per_second": round(rates.get(rec.actor_id, 0.0), 3),
-                "policy_version": version,
-                "policy_lag": (weight_version - version) if version >= 0 else None,
-                "fragments_accepted": st.fragments_accepted,
-                "samples_accepted": st.samples_accepted,
-                "duplicates": st.duplicates,
-                "stale_dropped": st.stale_dropped,
-                "rejects": st.rejects,
-                "rate_limited": st.rate_limited,
-                "last_reject": st.last_reject,
-                "restarts": rec.restarts,
-                "stale": now - rec.last_seen > stale_after,
-            }
-        )
-    return rows
-
-
-def build_status(
-    tracker: StatusTracker,
-    control: ControlState,
-    *,
-    weight_version: int,
-    queue_depth: int,
-    queue_capacity: int,
-    stale_after: float,
-    core_counters: dict[str, float] | None = None,
-) -> dict[str, Any]:
-    """Returns the status document (schema `STATUS_SCHEMA_VERSION`, see docs/status-schema.md)."""
-    t = tracker.totals
-    with tracker.lock:
-        last = dict(t.last_update)
-        totals = {k: v for k, v in vars(t).items() if isinstance(v, int)}
-        ckpt = t.last_checkpoint
-        progress = _progress(tracker)
-    return {
-        "schema_version": STATUS_SCHEMA_VERSION,
-        "time": tracker.clock(),
-        "uptime_s": round(tracker.clock() - tracker.started, 3),
-        "weight_version": weight_version,
-        "samples": {
-            "received": totals["samples_received"],
-            "accepted": totals["samples_accepted"],
-            "trained": totals["samples_trained"],
-            "per_second_10s": progress["per_second_10s"],
-            "per_second_60s": progress["per_second_60s"],
-        },
-        "fragments": {
-            k: totals[k] for k in Totals.__dataclass_fields__ if k in totals and "samples" not in k
-        },
-        "updates": totals["updates"],
-        "losses": {k: v for k, v in last.items() if k.endswith("_loss") or k.endswith("_bce")},
-        "rewards": progress["rewards"],
-        "discriminator": progress["discriminator"],
-        "episodes": progress["episodes"],
-        "ppo": progress["ppo"],
-        "eval": progress["eval"],
-        "queue": {"depth": queue_depth, "capacity": queue_capacity},
-        "last_checkpoint": ckpt,
-        "control": {"desired_actors": control.desired_actors, "paused": control.paused},
-        "last_update": last,
-        "core": dict(core_counters or {}),
-        "actors": _actor_rows(tracker, control, weight_version, stale_after),
     }
