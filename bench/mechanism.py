@@ -29,9 +29,9 @@ import mujoco
 import numpy as np
 import torch
 
+from physhsi import features as F
 from physhsi.config import Config, load_config
 from physhsi.envs import demo_sampler, make_vec_env, rsi_sampler
-from physhsi.envs import features as F
 from physhsi.envs.imitation_data import pose_action
 from physhsi.envs.motion_hooks import reference_state, task_motion_library
 from physhsi.humanoid import constants as C

@@ -18,7 +18,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core, as the brief measures
 
 import numpy as np
 
-from physhsi.envs import features as F
+from physhsi import features as F
 from physhsi.humanoid import constants as C
 from physhsi.humanoid import kinematics as K
 from physhsi.motion.clip import load_clip

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from physhsi import features as F
 from physhsi.config import Config
-from physhsi.envs import features as F
 from physhsi.envs.scene_model import SceneTemplate
 from physhsi.envs.tasks import TaskSpec
 from physhsi.envs.vec_env import VecEnv

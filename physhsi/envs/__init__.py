@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 
 from physhsi.config import Config
-from physhsi.envs.tasks import TASKS, get_task, make_env, make_vec_env
+from physhsi.envs.factory import make_env, make_vec_env
+from physhsi.envs.tasks import TASKS, get_task
 
 
 def observation_dims(cfg: Config) -> tuple[int, int]:

@@ -12,9 +12,9 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from physhsi import features as F
 from physhsi import geometry as geo
-from physhsi.envs import features as F
-from physhsi.envs import kernels as K
+from physhsi import kernels as K
 from physhsi.humanoid import constants as C
 
 
@@ -96,7 +96,7 @@ class RawBatch:
         return out
 
     def state(self) -> np.ndarray:
-        """Returns the 114-D state features float32 [M, 114] (physhsi.envs.features)."""
+        """Returns the 114-D state features float32 [M, 114] (physhsi.features)."""
         out = np.empty((len(self.qpos), F.STATE_DIM), np.float32)
         self.state_into(out)
         return out

@@ -16,8 +16,8 @@ import numpy as np
 from numba.typed import List
 
 from physhsi.envs.batch import RawBatch
-from physhsi.envs.kernels import jit
 from physhsi.humanoid import constants as C
+from physhsi.kernels import jit
 
 ArrayList = Any  # a numba.typed.List of numpy views, one per env
 

@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
+from physhsi import features as F
 from physhsi import geometry as geo
 from physhsi.config import Config
-from physhsi.envs import features as F
 from physhsi.envs.core import ReferenceState, ResetStateSampler
 from physhsi.envs.tasks import get_task
 from physhsi.envs.tracking import ReferenceTracks

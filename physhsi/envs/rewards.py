@@ -1,5 +1,5 @@
 """Task rewards r_G and success tests for sit, lie and carry. Pure batched functions: inputs [N, ...] -> [N],
-compiled row loops (see `physhsi.envs.kernels`; each public function validates and calls one).
+compiled row loops (see `physhsi.kernels`; each public function validates and calls one).
 
 All positions are world frame (m); velocities are finite differences of positions over the control step
 `dt` (s), as InterScene/TokenHSI do. Every reward lies in [0, 1]. Notation: p = root (pelvis) position,
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from physhsi.envs.kernels import jit
+from physhsi.kernels import jit
 
 FAR_RADIUS_SQ = 0.5  # m^2: inside this squared horizontal distance the walking term is saturated
 HANDHELD_RADIUS = 0.7  # m: hands only count while the box is this close (horizontally) to the root

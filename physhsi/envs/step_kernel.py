@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from physhsi.envs import features as F
-from physhsi.envs import kernels as K
+from physhsi import features as F
+from physhsi import kernels as K
 from physhsi.envs import rewards as R
 from physhsi.humanoid import constants as C
 
@@ -65,7 +65,7 @@ def exploded_row(qvel: np.ndarray, limit: float) -> bool:
 @K.jit
 def _goal_row(kind: int, o: np.ndarray, c: float, s: float, rp: np.ndarray, op: np.ndarray, oq: np.ndarray,
               oqv: np.ndarray, tg: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:  # fmt: skip
-    """Writes the task goal (layout in physhsi.envs.features) at o[114:]."""
+    """Writes the task goal (layout in physhsi.features) at o[114:]."""
     _put_point(o, _G, c, s, rp, tg[0])
     if kind == LIE:
         _put_point(o, _G + 3, c, s, rp, tg[1])

@@ -11,22 +11,17 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from physhsi import features as F
 from physhsi.config import Config
-from physhsi.envs import features as F
 from physhsi.envs import rewards as R
 from physhsi.envs import step_kernel as SK
 from physhsi.envs.batch import RawBatch
 from physhsi.envs.step_kernel import LIE_SUCCESS, MAX_SPEED
 from physhsi.errors import ConfigError
 from physhsi.humanoid import constants as C
-
-if TYPE_CHECKING:
-    from physhsi.envs.hsi_env import HSIEnv
-    from physhsi.envs.vec_env import VecEnv
 
 BOX_KICK_SPEED = 1.0  # m/s, horizontal box speed that counts as kicked while the box is low
 
@@ -196,17 +191,3 @@ def episode_steps(task: TaskSpec, cfg: Config) -> int:
     """Returns the episode length in control steps (cfg.task.episode_seconds, 0 = the task default)."""
     seconds = cfg.task.episode_seconds or task.episode_seconds
     return max(1, round(seconds * cfg.env.control_hz))
-
-
-def make_env(task_name: str, cfg: Config, **kwargs: Any) -> HSIEnv:
-    """Returns a gymnasium `HSIEnv` for `task_name` (keyword arguments go to HSIEnv)."""
-    from physhsi.envs.hsi_env import HSIEnv
-
-    return HSIEnv(get_task(task_name), cfg, **kwargs)
-
-
-def make_vec_env(task_name: str, cfg: Config, num_envs: int | None = None, **kwargs: Any) -> VecEnv:
-    """Returns a `VecEnv` of `num_envs` (default cfg.env.num_envs) environments of `task_name`."""
-    from physhsi.envs.vec_env import VecEnv
-
-    return VecEnv(get_task(task_name), cfg, num_envs=num_envs or cfg.env.num_envs, **kwargs)

@@ -5,7 +5,7 @@ even PD-tracked demos from demos (issue 12: 0.99), so its reward says little abo
 episode that starts from a clip frame (RSI) has a concrete answer: the clip's own next frames. This term
 pays for matching them, as DeepMimic's imitation reward does, for as long as the clip lasts; episodes from
 the default start, and steps past the clip's end, get none. It is computed on the 105-D character part
-of the state features (`physhsi.envs.features`), so it is heading-invariant and needs no phase input.
+of the state features (`physhsi.features`), so it is heading-invariant and needs no phase input.
 
     r_track = 0.5 exp(-1 |Δ joint rot|^2) + 0.05 exp(-0.1 |Δ dof vel|^2) + 0.2 exp(-40 |Δ key pos|^2)
             + 0.15 exp(-20 Δh^2 - 2 |Δ root rot|^2) + 0.1 exp(-2 |Δ root lin vel|^2)          in [0, 1]
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from physhsi.envs import features as F
+from physhsi import features as F
 
 
 def tracking_reward(agent: np.ndarray, ref: np.ndarray) -> np.ndarray:

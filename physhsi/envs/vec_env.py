@@ -15,8 +15,8 @@ from dataclasses import dataclass, fields
 import mujoco
 import numpy as np
 
+from physhsi import features as F
 from physhsi.config import Config
-from physhsi.envs import features as F
 from physhsi.envs import objects, tasks
 from physhsi.envs.batch import RawBatch
 from physhsi.envs.batch_io import MjDataViews, finish_step

@@ -1,6 +1,6 @@
 """Compiles (or loads from numba's cache) every env kernel before the processes that need them start.
 
-The first use of the compiled env kernels (`physhsi.envs.kernels`, `batch_io`) on a machine compiles them,
+The first use of the compiled env kernels (`physhsi.kernels`, `batch_io`) on a machine compiles them,
 ~10-15 s on one core; later processes load the cache in well under a second. Without a warm-up, every Ray
 actor of a fresh install would compile at once and its first fragment would be late. `physhsi train`, the
 test session and the container image build call `warm_up()` first. Run as `python -m physhsi.envs.warmup`.
@@ -19,7 +19,7 @@ from physhsi.humanoid import constants as C
 def warm_up() -> float:
     """Steps a 2-env vector env of each task family with float32 and float64 actions (every compiled
     signature the env uses); returns the seconds it took."""
-    from physhsi.envs.tasks import make_vec_env
+    from physhsi.envs.factory import make_vec_env
 
     t0 = time.perf_counter()
     cfg = Config()

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from physhsi import features as F
 from physhsi.config import Config
-from physhsi.envs import features as F
 from physhsi.envs import objects as env_objects
 from physhsi.envs.batch import RawBatch
 from physhsi.envs.perturb import PerturbConfig

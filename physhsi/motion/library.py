@@ -4,7 +4,7 @@ A library is a weighted list of clips (a dataset YAML: a list of `{file, weight}
 files relative to the YAML; a folder of `.npz` clips; or 'builtin', the synthesized default set). The index
 (names, lengths, objects) is read first; arrays load on first sampling, are resampled to the control rate
 and turned into per-frame arrays once: velocities by finite differences and key-body positions by our
-forward kinematics, features by `physhsi.envs.features.state_features` (the env's own feature function).
+forward kinematics, features by `physhsi.features.state_features` (the env's own feature function).
 Sampling is then integer gathers: clip by weight x length, frame uniformly within the clip.
 Clips without an object (locomotion) get a placeholder object per sample, 1-10 m away with a random yaw,
 so the scene-conditioned discriminator always sees object features. With `locomotion_goal="ahead"` (the
@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from physhsi import features as F
 from physhsi import geometry as geo
-from physhsi.envs import features as F
 from physhsi.errors import DataError
 from physhsi.humanoid import constants as C
 from physhsi.humanoid import kinematics as K

@@ -28,7 +28,7 @@ def test_blown_up_velocities_end_the_episode_and_normal_steps_do_not() -> None:
 def test_a_blow_up_below_mujocos_limit_ends_the_episode_inside_the_wire_limits() -> None:
     # Seen in a training run: a state with |obs| = 4.3e5 (MuJoCo resets only at 1e10) got the actor's
     # fragment stream rejected by the learner (service.max_abs_obs = 1e4).
-    from physhsi.envs import features as F
+    from physhsi import features as F
     from physhsi.envs import tasks
 
     cfg = load_config("configs/smoke.yaml", ["env.rsi_prob=0"])

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+from physhsi import features as F
 from physhsi import geometry as geo
 from physhsi.config import Config
-from physhsi.envs import features as F
 from physhsi.envs import make_env
 from physhsi.humanoid import constants as C
 

@@ -7,9 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 
+from physhsi import features as F
 from physhsi.config import load_config
 from physhsi.envs import demo_sampler, make_vec_env, observation_dims, rsi_sampler
-from physhsi.envs import features as F
 from physhsi.envs.motion_hooks import task_motion_library
 
 

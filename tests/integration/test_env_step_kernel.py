@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from physhsi import features as F
 from physhsi.config import Config
-from physhsi.envs import features as F
 from physhsi.envs import make_vec_env, tasks
 from physhsi.humanoid import constants as C
 

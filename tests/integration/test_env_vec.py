@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from physhsi import features as F
 from physhsi import fragment
 from physhsi.config import Config
 from physhsi.config.schema import EnvConfig, TaskConfig
-from physhsi.envs import features as F
 from physhsi.envs import make_vec_env
 from physhsi.envs import scene_model as SM
 from physhsi.envs.core import ReferenceState

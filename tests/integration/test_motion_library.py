@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from physhsi import features as F
 from physhsi import geometry as geo
 from physhsi.config import Config
-from physhsi.envs import features as F
 from physhsi.errors import DataError
 from physhsi.humanoid import constants as C
 from physhsi.humanoid import kinematics as K

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from physhsi import features as F
 from physhsi import geometry as geo
-from physhsi.envs import features as F
 from physhsi.errors import DataError
 from physhsi.humanoid import constants as C
 from physhsi.humanoid.kinematics import forward_kinematics

@@ -7,7 +7,7 @@ import pytest
 
 from physhsi.config import Config
 from physhsi.config.schema import TaskConfig
-from physhsi.envs import tasks
+from physhsi.envs import make_env, tasks
 from physhsi.envs.batch import RawBatch
 from physhsi.errors import ConfigError
 from physhsi.humanoid import constants as C
@@ -27,7 +27,7 @@ def test_unknown_task_lists_valid_names() -> None:
     with pytest.raises(ConfigError, match="sit, lie, carry, carry_weights"):
         tasks.get_task("dance")
     with pytest.raises(ConfigError):
-        tasks.make_env("dance", Config())
+        make_env("dance", Config())
 
 
 def test_episode_lengths() -> None:

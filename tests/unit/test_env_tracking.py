@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from physhsi.envs import features as F
+from physhsi import features as F
 from physhsi.envs.tracking import ReferenceTracks, tracking_reward
 
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from physhsi import features as F
 from physhsi import geometry as geo
-from physhsi.envs import features as F
 
 
 def _quats(n: int, seed: int) -> np.ndarray:

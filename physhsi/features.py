@@ -1,5 +1,5 @@
 """THE state feature function s_t (114-D) and the per-task goal features g_t. Pure, batched over N
-(the arithmetic is compiled row loops in `physhsi.envs.kernels`; these functions validate and call them).
+(the arithmetic is compiled row loops in `physhsi.kernels`; these functions validate and call them).
 
 State s_t (paper section 4; AMP 105-D humanoid observation + object pose), float32 [N, 114]:
 
@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from physhsi.envs import kernels as K
+from physhsi import kernels as K
 from physhsi.errors import DataError
 
 ROOT_HEIGHT = slice(0, 1)

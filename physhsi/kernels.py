@@ -7,7 +7,7 @@ quantity is a loop over rows of plain float arithmetic; the public functions in 
 `batch` validate their inputs and call these. Compiled once per machine (`cache=True`, in `__pycache__`, or
 `NUMBA_CACHE_DIR`); `nogil` so physics threads are not blocked.
 
-Frames and units as in `physhsi.envs.features`: world frame in, heading frame out, m, rad, s.
+Frames and units as in `physhsi.features`: world frame in, heading frame out, m, rad, s.
 """
 
 from __future__ import annotations
@@ -105,7 +105,7 @@ def state_row(
     op: np.ndarray,
     oq: np.ndarray,
 ) -> None:
-    """Writes one 114-D state (layout in physhsi.envs.features) into out [114]: root pos rp [3], quat rq
+    """Writes one 114-D state (layout in physhsi.features) into out [114]: root pos rp [3], quat rq
     [4], linear velocity lin [3] and world angular velocity ang, DoF angles/velocities [28], key body
     positions key [4, 3], object pose op [3], oq [4]; all world frame."""
     c, s = heading_cs(rq)

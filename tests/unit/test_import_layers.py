@@ -1,0 +1,139 @@
+"""Import layering (issue 15): no import circle inside physhsi/, library packages stay below the service.
+
+Imports are read with `ast` (module-level and function-local, `TYPE_CHECKING` blocks included), nothing is
+imported. A module imports `a.b` when it says `import a.b`, `from a import b` (b a submodule) or
+`from a.b import name`. Circles are looked for twice: between modules, and between the packages of
+physhsi/ (`physhsi.envs`, `physhsi.motion`, ...; a top-level module such as `physhsi.features` is its own).
+"""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Iterable
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+LIBRARY_PACKAGES = ("humanoid", "scene", "motion", "envs", "models", "config")
+SERVICE_ROOTS = ("learner", "actors", "ray")
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _modules(top: str) -> dict[str, Path]:
+    """Returns {module name: path} of a package folder or one module file (`top` without .py)."""
+    path = ROOT / top
+    files = sorted(path.rglob("*.py")) if path.is_dir() else [path.with_suffix(".py")]
+    return {_module_name(p): p for p in files}
+
+
+def _imports(name: str, path: Path, known: set[str]) -> set[str]:
+    """Returns the absolute names `name` (at `path`) imports: submodules where they resolve, else the
+    module a name is taken from."""
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            out.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join([*anchor, base] if base else anchor)
+            for alias in node.names:
+                sub = f"{base}.{alias.name}"
+                out.add(sub if sub in known else base)
+    return out
+
+
+def _graph(tops: Iterable[str]) -> dict[str, set[str]]:
+    modules: dict[str, Path] = {}
+    for top in tops:
+        modules.update(_modules(top))
+    known = set(modules)
+    return {name: _imports(name, path, known) for name, path in modules.items()}
+
+
+def _package(module: str) -> str:
+    return ".".join(module.split(".")[:2])
+
+
+def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """Returns the strongly connected components with more than one node (Tarjan), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in edges.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(edges):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def _physhsi_edges() -> dict[str, set[str]]:
+    graph = _graph(["physhsi"])
+    return {m: {d for d in deps if d in graph and d != m} for m, deps in graph.items()}
+
+
+def test_no_module_import_circle_in_physhsi() -> None:
+    assert _cycles(_physhsi_edges()) == []
+
+
+def test_no_package_import_circle_in_physhsi() -> None:
+    packages: dict[str, set[str]] = {}
+    for module, deps in _physhsi_edges().items():
+        src = _package(module)
+        packages.setdefault(src, set()).update(_package(d) for d in deps if _package(d) != src)
+    assert _cycles(packages) == []
+
+
+def _offenders(tops: Iterable[str], banned: Iterable[str]) -> list[str]:
+    roots = tuple(banned)
+    return sorted(
+        f"{module} imports {dep}"
+        for module, deps in _graph(tops).items()
+        for dep in deps
+        if dep.split(".")[0] in roots
+    )
+
+
+def test_library_packages_do_not_import_the_service() -> None:
+    assert _offenders([f"physhsi/{p}" for p in LIBRARY_PACKAGES], SERVICE_ROOTS) == []
+
+
+@pytest.mark.xfail(strict=True, reason="transport package not yet split out (issue 15)")
+def test_actors_do_not_import_learner() -> None:
+    assert _offenders(["actors"], ["learner"]) == []
+
+
+def test_the_checker_sees_a_circle() -> None:
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
