@@ -101,7 +101,6 @@ RULES: tuple[Rule, ...] = _rules(
         "actors.max_actors": at_least(1),
         "actors.envs_per_actor": at_least(1),
         "actors.max_unacked_fragments": at_least(1),
-        "actors.send_queue_size": at_least(1),
         "actors.torch_threads": at_least(1),
         "actors.max_restarts": at_least(-1),  # Ray: -1 = restart forever
         "actors.heartbeat_seconds": above(0),

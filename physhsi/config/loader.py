@@ -82,21 +82,35 @@ def _coerce(tp: Any, value: Any, where: str) -> Any:
     return _coerce_scalar(tp, value, where)
 
 
-# Keys that were removed from the schema -> why. Saved configs and checkpoints still hold them at their old
-# default (0), which is dropped; any other value is refused with the reason.
-RETIRED: dict[str, str] = {
-    "service.obs_dim": "the observation sizes come from physhsi.envs (or `physhsi learner --obs-dim/--amp-dim`)",
-    "service.amp_dim": "the observation sizes come from physhsi.envs (or `physhsi learner --obs-dim/--amp-dim`)",
+@dataclasses.dataclass(frozen=True)
+class Retired:
+    """A key removed from the schema: why, and the value saved configs and checkpoints hold for it."""
+
+    reason: str
+    old_default: Any = 0
+
+
+# Keys that were removed from the schema. Saved configs and checkpoints still hold them at their old
+# default (or None), which is dropped; any other value is refused with the reason.
+RETIRED: dict[str, Retired] = {
+    "service.obs_dim": Retired(
+        "the observation sizes come from physhsi.envs (or `physhsi learner --obs-dim/--amp-dim`)"
+    ),
+    "service.amp_dim": Retired(
+        "the observation sizes come from physhsi.envs (or `physhsi learner --obs-dim/--amp-dim`)"
+    ),
+    "actors.send_queue_size": Retired("it was never read: an actor sends each fragment as it is made", 4),
 }
 
 
 def _retired(path: str, value: Any) -> bool:
     """Returns True when `path` is a retired key at its old default (to drop); raises ConfigError if set."""
-    if path not in RETIRED:
+    entry = RETIRED.get(path)
+    if entry is None:
         return False
-    if value in (0, None):
+    if value is None or value == entry.old_default:
         return True
-    raise ConfigError(f"config key '{path}' was removed: {RETIRED[path]}")
+    raise ConfigError(f"config key '{path}' was removed: {entry.reason}")
 
 
 def build(cls: type[T], data: Mapping[str, Any], where: str = "") -> T:

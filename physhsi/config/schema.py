@@ -186,7 +186,6 @@ class ActorsConfig:
     )
     envs_per_actor: int = opt(16, "environments per actor")
     max_unacked_fragments: int = opt(2, "backpressure credit K: fragments an actor may have unacknowledged")
-    send_queue_size: int = opt(4, "fragments an actor buffers for sending")
     torch_threads: int = opt(1, "torch threads per actor")
     max_restarts: int = opt(3, "Ray restarts of a failed actor (-1 = forever)")
     heartbeat_seconds: float = opt(2.0, "interval of an actor's heartbeat")

@@ -140,11 +140,6 @@ class SceneObject:
             targets=self.targets.scaled(s),
         )
 
-    def with_mass(self, mass: float) -> SceneObject:
-        """Returns a copy with total mass `mass` kg (inertia scaled accordingly, same shape)."""
-        k = mass / self.mass
-        return replace(self, mass=mass, inertia=tuple(i * k for i in self.inertia), density=self.density * k)  # type: ignore[arg-type]
-
     def mjcf_assets(self, name: str, scale: float = 1.0) -> str:
         """Returns the `<mesh>` assets (inline vertices) the body of `mjcf_body(name, scale=scale)` needs."""
         return "".join(p.mesh_asset_xml(f"{name}_m{i}", scale) for i, p in enumerate(self.parts))
@@ -177,11 +172,6 @@ class SceneObject:
                 f'fullinertia="{_fmt(inertia)}"/>'
             )
         return head + "".join(geoms) + "</body>"
-
-    def mjcf_geoms(self, name: str, scale: float = 1.0) -> str:
-        """Returns only the `<geom>` elements (to embed in a body the caller writes)."""
-        body = self.mjcf_body(name, scale=scale)
-        return body[body.index(">") + 1 : -len("</body>")]
 
     def standalone_xml(
         self, name: str = "obj", scale: float = 1.0, floor: bool = True, free: bool = False

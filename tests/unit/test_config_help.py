@@ -41,6 +41,14 @@ def test_retired_keys_of_saved_configs_load_but_cannot_be_set(tmp_path: Path) ->
     assert "service.obs_dim" not in {d.key for d in field_docs()}
 
 
+def test_retired_send_queue_size_loads_at_its_old_default(tmp_path: Path) -> None:
+    saved = tmp_path / "config.yaml"  # a config saved before actors.send_queue_size was removed
+    saved.write_text("actors:\n  send_queue_size: 4\n  num_actors: 3\n")
+    assert load_config(saved).actors.num_actors == 3
+    with pytest.raises(ConfigError, match=r"'actors.send_queue_size' was removed: it was never read"):
+        load_config(None, ["actors.send_queue_size=8"])
+
+
 def test_with_values_replaces_dotted_keys_and_names_an_unknown_one() -> None:
     import pytest
 
