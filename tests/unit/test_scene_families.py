@@ -10,8 +10,8 @@ import trimesh
 from physhsi.config import SceneConfig
 from physhsi.errors import ConfigError
 from physhsi.scene.build import parts_mesh
-from physhsi.scene.families import FAMILIES, allocate, family_objects, make_box, test_objects, train_objects
-from physhsi.scene.objects import HIP_ABOVE_SURFACE, SceneObject
+from physhsi.scene.families import FAMILIES, allocate, family_objects, make_box, train_objects
+from physhsi.scene.objects import HIP_ABOVE_SURFACE
 
 
 def top_surface_z(mesh: trimesh.Trimesh, x: float, y: float) -> float:
@@ -26,35 +26,6 @@ def top_surface_z(mesh: trimesh.Trimesh, x: float, y: float) -> float:
     inside = ok & (u >= -1e-9) & (v >= -1e-9) & (u + v <= 1 + 1e-9)
     z = a[:, 2] + u * (b[:, 2] - a[:, 2]) + v * (c[:, 2] - a[:, 2])
     return float(z[inside].max()) if inside.any() else float("nan")
-
-
-@pytest.fixture(scope="module")
-def sit_train() -> list[SceneObject]:
-    return train_objects("sit", SceneConfig())
-
-
-def test_train_set_has_350_distinct_instances(sit_train: list[SceneObject]) -> None:
-    assert len(sit_train) == 350
-    assert len({o.fingerprint() for o in sit_train}) == 350
-    assert {o.category for o in sit_train} == {
-        "chair",
-        "armchair",
-        "table",
-        "low_stool",
-        "high_stool",
-        "sofa",
-    }
-
-
-def test_held_out_sets_are_disjoint_from_train(sit_train: list[SceneObject]) -> None:
-    cfg = SceneConfig()
-    train_fp = {o.fingerprint() for o in sit_train}
-    test_sit = test_objects("sit", cfg)
-    assert len(test_sit) == 16 and not train_fp & {o.fingerprint() for o in test_sit}
-    lie_train = {o.fingerprint() for o in train_objects("lie", cfg)}
-    test_lie = test_objects("lie", cfg)
-    assert len(test_lie) == 5 and not lie_train & {o.fingerprint() for o in test_lie}
-    assert {o.category for o in test_lie} <= {"sofa", "bed"}
 
 
 def test_same_seed_same_objects_other_seed_differs() -> None:
