@@ -10,9 +10,9 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from train_support import wait_for
 
 from actors.pool import ActorPool
+from tests.support.train_support import wait_for
 
 pytestmark = [pytest.mark.ray]
 

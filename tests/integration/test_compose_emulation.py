@@ -1,7 +1,7 @@
 """`docker compose up` without a Docker engine: docker-compose.yml's default profile run as local processes.
 
 The exact container argv of every service (interpolated from deploy/.env.example plus a test token) runs
-through tests/integration/compose_emulator.py: free loopback ports, health-gated start order, the compose
+through tests/support/compose_emulator.py: free loopback ports, health-gated start order, the compose
 health checks run locally. Checked: the stack trains (the learner's /status counts samples and updates),
 weights reach Redis, `physhsi status --json` answers, and one more `actor` process (`--scale actor=2`)
 shows up as a second actor in /status. Everything started is stopped in a finally, leftovers asserted.
@@ -22,7 +22,9 @@ from typing import Any
 
 import pytest
 import redis
-from compose_emulator import REPO, ComposeEmulator, deploy_support
+
+from tests.support import deploy_support
+from tests.support.compose_emulator import REPO, ComposeEmulator
 
 pytestmark = [pytest.mark.slow, pytest.mark.redis, pytest.mark.timeout(240)]
 
@@ -31,7 +33,7 @@ TOTAL_S = 180.0  # the whole scenario, from `up` to the second actor's samples
 
 def _env() -> dict[str, str]:
     # The env file is the only knob `docker compose` has here: fewer envs per actor and one head CPU.
-    return dict(deploy_support().example_env(PHYSHSI_ENVS_PER_ACTOR="2", RAY_HEAD_NUM_CPUS="1"))
+    return dict(deploy_support.example_env(PHYSHSI_ENVS_PER_ACTOR="2", RAY_HEAD_NUM_CPUS="1"))
 
 
 def _status(address: str, token: str | None) -> dict[str, Any]:

@@ -27,7 +27,7 @@ from learner.service.server import LearnerService, ServiceOptions
 from learner.service.sink_core import SinkCore
 from learner.service.synthetic import mlp_arrays
 from physhsi.config import load_config
-from tests.service_options import service_options
+from tests.support.service_options import service_options
 
 TOKEN = "dash-board-token"
 FRAGMENTS = 28  # smoke config: 8 steps x 2 envs per fragment, 128 samples per update -> 3 updates

@@ -21,7 +21,7 @@ from PIL import Image
 from learner.driver import TrainOptions
 from physhsi.config import load_config
 from tests.integration.test_dashboard import _browse, _get
-from tests.integration.train_support import TrainThread, wait_for
+from tests.support.train_support import TrainThread, wait_for
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
 TOKEN = "pre-view-dash-token"

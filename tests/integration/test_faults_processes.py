@@ -20,8 +20,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-import train_support
-from redis_server import RedisServer, free_port, redis_server  # noqa: F401  (fixture)
+
+from tests.support import train_support
+from tests.support.redis_server import RedisServer, free_port, redis_server  # noqa: F401  (fixture)
 
 pytestmark = [pytest.mark.slow]
 PHYSHSI = str(Path(sys.executable).parent / "physhsi")

@@ -15,9 +15,9 @@ import uuid
 from pathlib import Path
 
 import pytest
-from train_support import MARKER_VAR, marked_processes, wait_for
 
 from physhsi.run.reaper import _stat
+from tests.support.train_support import MARKER_VAR, marked_processes, wait_for
 
 # A stand-in for `physhsi train`: starts the reaper, then a child ("raylet") whose own child ("agent")
 # ignores SIGTERM, like Ray's DashboardAgent. Prints "child grandchild" pids, then waits (or, with

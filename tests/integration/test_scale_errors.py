@@ -11,7 +11,7 @@ from learner.service.server import LearnerService
 from learner.service.sink_core import SinkCore
 from learner.service.synthetic import mlp_arrays
 from physhsi.cli.main import main
-from tests.service_options import service_options
+from tests.support.service_options import service_options
 
 TOKEN = "right-token"
 

@@ -20,7 +20,7 @@ from learner.service.client import LearnerClient
 from learner.service.cores import resolve_dims
 from learner.service.synthetic import synthetic_fragment
 from physhsi.config import load_config
-from tests.integration.train_support import wait_for
+from tests.support.train_support import wait_for
 
 OBS, AMP = 10, 16
 LINE = re.compile(r"learner listening grpc=(\S+):(\d+) status=(\S+):(\d+)")

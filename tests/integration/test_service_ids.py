@@ -16,7 +16,6 @@ from collections.abc import Iterator
 import grpc
 import numpy as np
 import pytest
-from redis_server import RedisServer, redis_server  # noqa: F401  (fixture)
 
 from learner.service.client import LearnerClient
 from learner.service.codec import encode_fragment
@@ -26,7 +25,8 @@ from learner.service.status_http import StatusHTTPServer
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.cli.main import main as cli_main
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
-from tests.service_options import service_options
+from tests.support.redis_server import RedisServer, redis_server  # noqa: F401  (fixture)
+from tests.support.service_options import service_options
 
 OBS, AMP, T, M = 10, 16, 4, 2
 

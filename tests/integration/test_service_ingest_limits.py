@@ -14,7 +14,6 @@ from typing import Any
 import grpc
 import numpy as np
 import pytest
-from train_support import wait_for
 
 from learner.service.client import LearnerClient
 from learner.service.codec import encode_fragment, encode_tensor
@@ -25,7 +24,8 @@ from learner.service.wire import HEALTH_SERVICE_NAME, METHODS, SERVICE_NAME
 from physhsi.config import load_config
 from physhsi.fragment import ValueBounds
 from protos.physhsi.v1 import fragment_pb2, health_pb2, learner_pb2
-from tests.service_options import service_options
+from tests.support.service_options import service_options
+from tests.support.train_support import wait_for
 
 OBS, AMP, T, M = 10, 16, 4, 2
 Mutation = Callable[[fragment_pb2.TrajectoryFragment], None]

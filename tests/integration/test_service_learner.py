@@ -16,7 +16,7 @@ from learner.service.server import LearnerService
 from learner.service.synthetic import synthetic_fragment
 from physhsi.config import load_config
 from physhsi.models import InferencePolicy, PolicyState
-from tests.service_options import service_options
+from tests.support.service_options import service_options
 
 OBS, AMP, T, M = 12, 20, 8, 2
 

@@ -9,7 +9,6 @@ from collections.abc import Iterator
 import grpc
 import numpy as np
 import pytest
-from train_support import wait_for
 
 from learner.service.client import LearnerClient
 from learner.service.health import SERVING
@@ -18,7 +17,8 @@ from learner.service.server import LearnerService
 from learner.service.sink_core import SinkCore
 from learner.service.synthetic import mlp_arrays
 from protos.physhsi.v1 import learner_pb2
-from tests.service_options import service_options
+from tests.support.service_options import service_options
+from tests.support.train_support import wait_for
 
 OBS, AMP = 10, 16
 MAX_ACTORS = 3  # -> 2 x 3 + SPARE_STREAMS long-lived streams

@@ -18,7 +18,7 @@ from learner.service.sink_core import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.errors import ConfigError, DataError
 from protos.physhsi.v1 import fragment_pb2
-from tests.service_options import service_options
+from tests.support.service_options import service_options
 
 OBS, AMP, T, M = 10, 16, 4, 2
 TOKEN = "s3cret-token"

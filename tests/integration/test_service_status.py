@@ -21,7 +21,7 @@ from learner.service.stats import STATUS_SCHEMA_VERSION
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.cli.main import main
 from physhsi.fragment import Fragment
-from tests.service_options import service_options
+from tests.support.service_options import service_options
 
 OBS, AMP, T, M = 10, 16, 4, 2
 

@@ -17,7 +17,7 @@ from learner.service.server import LearnerService
 from learner.service.sink_core import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.fragment import Fragment
-from tests.service_options import service_options
+from tests.support.service_options import service_options
 
 OBS, AMP, T, M = 10, 16, 4, 2
 

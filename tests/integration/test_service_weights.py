@@ -7,7 +7,6 @@ import time
 
 import numpy as np
 import pytest
-from redis_server import RedisServer, redis_server  # noqa: F401  (fixture)
 
 from learner.service.client import LearnerClient
 from learner.service.codec import encode_fragment
@@ -15,7 +14,8 @@ from learner.service.server import LearnerService
 from learner.service.sink_core import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from learner.service.weights_redis import RedisWeightSink, RedisWeightSource, redis_client
-from tests.service_options import service_options
+from tests.support.redis_server import RedisServer, redis_server  # noqa: F401  (fixture)
+from tests.support.service_options import service_options
 
 OBS, AMP, T, M = 10, 16, 4, 2
 ARRAYS = mlp_arrays(np.random.default_rng(0), OBS, (8,), 28)

@@ -15,14 +15,14 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from train_support import wait_for
 
 from learner.service.server import LearnerService
 from learner.service.sink_core import SinkCore
 from learner.service.status_http import StatusHTTPServer
 from learner.service.synthetic import mlp_arrays
 from physhsi.config import load_config
-from tests.service_options import service_options
+from tests.support.service_options import service_options
+from tests.support.train_support import wait_for
 
 TIMEOUT_S = 0.6
 CAP = 4  # max_connections of the cap tests

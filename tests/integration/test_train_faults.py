@@ -8,9 +8,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from train_support import TrainThread, rollout_actor_pids, wait_for
 
 from physhsi.config import load_config
+from tests.support.train_support import TrainThread, rollout_actor_pids, wait_for
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
 

@@ -6,10 +6,10 @@ import os
 from pathlib import Path
 
 import pytest
-from train_support import TrainThread, rollout_actor_pids, wait_for
 
 from physhsi.cli.main import main
 from physhsi.config import load_config
+from tests.support.train_support import TrainThread, rollout_actor_pids, wait_for
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
 

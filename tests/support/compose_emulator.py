@@ -2,7 +2,7 @@
 is available (tests/integration/test_compose_emulation.py).
 
 Each service's `command:` (list form, interpolated from an env file exactly as `docker compose` does, via
-tests/unit/deploy_support.py) is started as-is with `subprocess.Popen`, in its own process group, logging
+tests/support/deploy_support.py) is started as-is with `subprocess.Popen`, in its own process group, logging
 to `<workdir>/logs/<service>-<n>.log`. What a container gets from its image and network is emulated:
 
 - the image (deploy/Dockerfile): WORKDIR is the repository, its ENV is applied (with WORKDIR paths mapped
@@ -27,7 +27,6 @@ recorded descendant that left its group; it never signals a process it did not s
 from __future__ import annotations
 
 import graphlib
-import importlib.util
 import os
 import re
 import shlex
@@ -43,7 +42,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from compose_procs import Proc, proc_table, stop_all
+from tests.support import deploy_support
+from tests.support.compose_procs import Proc, proc_table, stop_all
 
 REPO = Path(__file__).resolve().parents[2]
 POLL_S = 0.5
@@ -61,20 +61,6 @@ EMULATION_FLAGS: dict[tuple[str, ...], tuple[str, ...]] = {
         "--object-store-memory=100000000",
     ),
 }
-
-
-def deploy_support() -> Any:
-    """Returns the tests/unit/deploy_support module (the compose model the unit tests use)."""
-    if "deploy_support" in sys.modules:
-        return sys.modules["deploy_support"]
-    spec = importlib.util.spec_from_file_location(
-        "deploy_support", REPO / "tests" / "unit" / "deploy_support.py"
-    )
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["deploy_support"] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 @dataclass(frozen=True)
@@ -192,7 +178,7 @@ class ComposeEmulator:
         cls, env: Mapping[str, str], workdir: Path, profiles: tuple[str, ...] = ()
     ) -> ComposeEmulator:
         """Returns an emulator of docker-compose.yml interpolated from `env` (e.g. deploy_support.example_env)."""
-        return cls(deploy_support().load_stack(env=env), workdir, profiles)
+        return cls(deploy_support.load_stack(env=env), workdir, profiles)
 
     def address(self, service: str, port: int) -> str:
         """Returns the local `127.0.0.1:PORT` standing for `service:port` (and for its published port)."""

@@ -1,4 +1,4 @@
-"""Process bookkeeping for the compose emulation (tests/integration/compose_emulator.py): each started
+"""Process bookkeeping for the compose emulation (tests/support/compose_emulator.py): each started
 service process leads its own process group; its descendants are recorded by (pid, start time) from /proc
 while it runs, so that stopping it reaches a child that left the group and never a process that merely
 reused a pid. Nothing here signals a process this test did not start.

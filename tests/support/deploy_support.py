@@ -3,7 +3,7 @@
 Implements the parts of the Compose specification the deploy tests rely on: variable interpolation
 (`${VAR}`, `${VAR:-default}`, `${VAR-default}`, `${VAR:?error}`, `${VAR?error}`, `$$`), the merge of an
 override file (`-f base -f overlay`), and the vendored Compose JSON schema of check-jsonschema. The
-compose-emulation test (tests/integration/compose_emulator.py) reuses `load_stack` for every service.
+compose-emulation test (tests/support/compose_emulator.py) reuses `load_stack` for every service.
 """
 
 from __future__ import annotations

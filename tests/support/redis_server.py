@@ -1,6 +1,6 @@
 """A real redis-server on a free loopback port, restartable, for tests (import the `redis_server` fixture).
 
-    from redis_server import redis_server  # noqa: F401  (tests/ is on sys.path via tests/conftest.py)
+    from tests.support.redis_server import redis_server  # noqa: F401  (the fixture)
 
 `restart()` keeps the port, so clients reconnect to the same URL; with `persist=True` data survives a
 restart (append-only file in the test's tmp dir), otherwise the server comes back empty.

@@ -20,10 +20,17 @@ from typing import Any
 import click
 import pytest
 import yaml
-from deploy_support import PHYSHSI_INTERFACE, REPO, load_stack, load_yaml, physhsi_flags, program_argvs
 
 from physhsi.cli.main import COMMANDS, build_parser
 from physhsi.config import load_config
+from tests.support.deploy_support import (
+    PHYSHSI_INTERFACE,
+    REPO,
+    load_stack,
+    load_yaml,
+    physhsi_flags,
+    program_argvs,
+)
 
 LAUNCHER = REPO / "deploy" / "ray-cluster.yaml"
 KUBERAY = REPO / "deploy" / "kuberay-raycluster.yaml"

@@ -21,7 +21,11 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from deploy_support import (
+
+from physhsi.cli.main import COMMANDS, build_parser
+from physhsi.config import load_config
+from physhsi.config.loader import to_dict
+from tests.support.deploy_support import (
     COMPOSE,
     ENV_EXAMPLE,
     GPU_OVERLAY,
@@ -39,10 +43,6 @@ from deploy_support import (
     schema_errors,
     variable_uses,
 )
-
-from physhsi.cli.main import COMMANDS, build_parser
-from physhsi.config import load_config
-from physhsi.config.loader import to_dict
 
 RAY_SERVICES = ("ray-head", "ray-worker")
 TOKEN_SERVICES = ("learner", "actor", "trainer")

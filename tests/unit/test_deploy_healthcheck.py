@@ -13,7 +13,8 @@ from types import ModuleType
 from typing import ClassVar
 
 import pytest
-from deploy_support import REPO
+
+from tests.support.deploy_support import REPO
 
 SCRIPT = REPO / "deploy" / "healthcheck.py"
 

@@ -12,7 +12,7 @@ import torch
 from learner.learner import Learner, adapt_learning_rate, scheduled_log_std
 from physhsi.humanoid import constants as C
 from physhsi.models import InferencePolicy, gaussian_logp
-from tests.unit.test_learner_core import ACT, AMP, OBS, demo_sampler, make_fragment, new_learner, tiny_config
+from tests.support.learner_core import ACT, AMP, OBS, demo_sampler, make_fragment, new_learner, tiny_config
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

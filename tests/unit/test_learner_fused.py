@@ -144,7 +144,7 @@ def test_anything_but_a_relu_mlp_is_refused(net: nn.Module) -> None:
 
 
 def test_a_checkpoint_of_the_unfused_optimizer_resumes_with_the_fused_one() -> None:
-    from tests.unit.test_learner_core import new_learner, train
+    from tests.support.learner_core import new_learner, train
 
     learner = new_learner()
     train(learner, 1)

@@ -79,7 +79,7 @@ def test_the_folder_is_made_by_the_first_add_not_before(tmp_path: Path) -> None:
     from learner.service.server import LearnerService
     from learner.service.sink_core import SinkCore
     from learner.service.synthetic import mlp_arrays
-    from tests.service_options import service_options
+    from tests.support.service_options import service_options
 
     core = SinkCore(mlp_arrays(np.random.default_rng(0), 6, (4,), 28), 1 << 30)
     service = LearnerService(core, service_options(6, 8, {"learner.run_dir": str(tmp_path / "run")}))

@@ -12,7 +12,7 @@ from learner.checkpoint import export_release, load_learner, save_checkpoint
 from physhsi.cli.main import main
 from physhsi.errors import DataError
 from physhsi.evaluation.policy_io import load_policy
-from tests.unit.test_learner_core import demo_sampler, make_fragment, new_learner
+from tests.support.learner_core import demo_sampler, make_fragment, new_learner
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

@@ -13,7 +13,7 @@ import trimesh
 import physhsi.scene.meshcheck as mc
 from physhsi.errors import DataError
 from physhsi.scene.importer import import_mesh
-from tests.unit.test_scene_orient import chair, write
+from tests.support.meshes import chair, write
 
 
 def _soup(levels: int) -> trimesh.Trimesh:

@@ -8,7 +8,7 @@ import pytest
 import trimesh
 
 from physhsi.scene.orient import MAX_VIEW_VERTICES, ScoringView, _asymmetry, _stable, _top_surface
-from tests.unit.test_scene_orient import chair
+from tests.support.meshes import chair
 
 
 def _upright(

@@ -1,0 +1,1 @@
+"""The physhsi test suite (a package, so helpers import as `tests.support.<module>`)."""
