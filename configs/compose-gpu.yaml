@@ -1,8 +1,6 @@
 # The CUDA learner of the compose local cluster (deploy/docker-compose.gpu.yml). Identical to
 # configs/compose.yaml except learner.device; tests/unit/test_deploy_compose.py keeps the two in step.
 name: compose
-env:
-  num_envs: 4
 task:
   name: sit
 scene:

@@ -1,8 +1,6 @@
 # The docker compose local cluster (docker-compose.yml): small networks and batches so a laptop-sized
 # machine trains at a useful rate with a few actor containers. Mounted read-only at /configs.
 name: compose
-env:
-  num_envs: 4
 task:
   name: sit
 scene:

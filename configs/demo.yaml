@@ -3,8 +3,6 @@
 name: demo
 task:
   name: sit
-env:
-  num_envs: 16
 ppo:
   policy_hidden: [256, 128]
   value_hidden: [256, 128]

@@ -1,7 +1,5 @@
 # Tiny, fast settings for tests and smoke runs: small networks, few envs, short fragments.
 name: smoke
-env:
-  num_envs: 2
 task:
   name: sit
   episode_seconds: 2.0

@@ -51,7 +51,6 @@ RULES: tuple[Rule, ...] = _rules(
     {
         "env.sim_hz": at_least(1),
         "env.control_hz": at_least(1),
-        "env.num_envs": at_least(1),
         "env.amp_history": at_least(2),
         "env.rsi_prob": within(0, 1),
         "env.scene_pool_size": at_least(1),

@@ -88,10 +88,11 @@ class Retired:
 
     reason: str
     old_default: Any = 0
+    any_value: bool = False  # dropped at any value: a duplicate that never had an effect of its own
 
 
 # Keys that were removed from the schema. Saved configs and checkpoints still hold them at their old
-# default (or None), which is dropped; any other value is refused with the reason.
+# default (or None), which is dropped; any other value is refused with the reason (`any_value`: dropped).
 RETIRED: dict[str, Retired] = {
     "service.obs_dim": Retired(
         "the observation sizes come from physhsi.envs (or `physhsi learner --obs-dim/--amp-dim`)"
@@ -99,6 +100,7 @@ RETIRED: dict[str, Retired] = {
     "service.amp_dim": Retired(
         "the observation sizes come from physhsi.envs (or `physhsi learner --obs-dim/--amp-dim`)"
     ),
+    "env.num_envs": Retired("actors.envs_per_actor sets the environments per actor", 16, any_value=True),
     "actors.send_queue_size": Retired("it was never read: an actor sends each fragment as it is made", 4),
 }
 
@@ -108,7 +110,7 @@ def _retired(path: str, value: Any) -> bool:
     entry = RETIRED.get(path)
     if entry is None:
         return False
-    if value is None or value == entry.old_default:
+    if entry.any_value or value is None or value == entry.old_default:
         return True
     raise ConfigError(f"config key '{path}' was removed: {entry.reason}")
 

@@ -29,7 +29,6 @@ class EnvConfig:
 
     sim_hz: int = opt(120, "physics rate; 120 Hz as ASE (1/60 s x 2 substeps)")
     control_hz: int = opt(30, "policy rate")
-    num_envs: int = opt(16, "environments stepped by one vector env (one actor)")
     physics_threads: int = opt(
         1,
         "threads stepping one vector env's physics (MuJoCo releases the GIL); 1 = the actor's own thread. "

@@ -19,5 +19,5 @@ def make_env(task_name: str, cfg: Config, **kwargs: Any) -> HSIEnv:
 
 
 def make_vec_env(task_name: str, cfg: Config, num_envs: int | None = None, **kwargs: Any) -> VecEnv:
-    """Returns a `VecEnv` of `num_envs` (default cfg.env.num_envs) environments of `task_name`."""
-    return VecEnv(get_task(task_name), cfg, num_envs=num_envs or cfg.env.num_envs, **kwargs)
+    """Returns a `VecEnv` of `num_envs` (default cfg.actors.envs_per_actor) environments of `task_name`."""
+    return VecEnv(get_task(task_name), cfg, num_envs=num_envs or cfg.actors.envs_per_actor, **kwargs)

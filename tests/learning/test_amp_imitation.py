@@ -21,7 +21,7 @@ from physhsi.models import InferencePolicy
 pytestmark = [pytest.mark.slow, pytest.mark.usefixtures("one_torch_thread")]
 
 OVERRIDES = [
-    "env.num_envs=16",
+    "actors.envs_per_actor=16",
     "ppo.policy_hidden=[128,64]",
     "ppo.value_hidden=[128,64]",
     "amp.disc_hidden=[128,64]",
@@ -39,7 +39,9 @@ UPDATES = 20
 
 def test_amp_imitation_trains_consistently() -> None:
     cfg = load_config("configs/walk_imitation.yaml", OVERRIDES)
-    env = make_vec_env(cfg.task.name, cfg, cfg.env.num_envs, seed=1, reset_state_sampler=rsi_sampler(cfg))
+    env = make_vec_env(
+        cfg.task.name, cfg, cfg.actors.envs_per_actor, seed=1, reset_state_sampler=rsi_sampler(cfg)
+    )
     learner = Learner(cfg, env.obs_dim, env.amp_dim, demo_sampler(cfg))
     rng, meta = np.random.default_rng(0), FragmentMeta("a0", "i0", cfg.task.name)
     obs, steps, history, seq = env.reset(), np.zeros(env.num_envs, np.int64), [], 0

@@ -28,11 +28,13 @@ def test_defaults_follow_the_paper() -> None:
 
 
 def test_file_overrides_merge_with_defaults(tmp_path: Path) -> None:
-    path = _write(tmp_path, "ppo:\n  learning_rate: 1.0e-4\n  policy_hidden: [64, 32]\nenv:\n  num_envs: 3\n")
+    path = _write(
+        tmp_path, "ppo:\n  learning_rate: 1.0e-4\n  policy_hidden: [64, 32]\nenv:\n  rsi_prob: 0.25\n"
+    )
     cfg = load_config(path)
     assert cfg.ppo.learning_rate == 1e-4
     assert cfg.ppo.policy_hidden == (64, 32)
-    assert cfg.env.num_envs == 3
+    assert cfg.env.rsi_prob == 0.25
     assert cfg.ppo.gamma == Config().ppo.gamma  # untouched sibling keeps its default
     assert cfg.amp == Config().amp
 

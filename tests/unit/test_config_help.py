@@ -49,6 +49,13 @@ def test_retired_send_queue_size_loads_at_its_old_default(tmp_path: Path) -> Non
         load_config(None, ["actors.send_queue_size=8"])
 
 
+def test_retired_env_num_envs_is_dropped_at_any_value(tmp_path: Path) -> None:
+    saved = tmp_path / "config.yaml"  # a config saved before env.num_envs was folded into envs_per_actor
+    saved.write_text("env:\n  num_envs: 2\nactors:\n  envs_per_actor: 2\n")
+    assert load_config(saved).actors.envs_per_actor == 2
+    assert "env.num_envs" not in {d.key for d in field_docs()}
+
+
 def test_with_values_replaces_dotted_keys_and_names_an_unknown_one() -> None:
     import pytest
 
