@@ -15,11 +15,23 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-LIBRARY_PACKAGES = ("humanoid", "scene", "motion", "envs", "models", "config")
+# physhsi/ packages and modules below the service (features and kernels moved up out of envs/, issue 15)
+LIBRARY_PACKAGES = (
+    "humanoid",
+    "scene",
+    "motion",
+    "envs",
+    "models",
+    "config",
+    "features",
+    "kernels",
+    "geometry",
+)
 SERVICE_ROOTS = ("learner", "actors", "ray")
 
 
 def _module_name(path: Path) -> str:
+    """Returns the dotted module name of a .py file under ROOT (a package for its __init__.py)."""
     parts = list(path.relative_to(ROOT).with_suffix("").parts)
     if parts[-1] == "__init__":
         parts.pop()
@@ -53,6 +65,7 @@ def _imports(name: str, path: Path, known: set[str]) -> set[str]:
 
 
 def _graph(tops: Iterable[str]) -> dict[str, set[str]]:
+    """Returns {module: names it imports} over the packages or modules `tops` (paths under ROOT)."""
     modules: dict[str, Path] = {}
     for top in tops:
         modules.update(_modules(top))
@@ -61,6 +74,7 @@ def _graph(tops: Iterable[str]) -> dict[str, set[str]]:
 
 
 def _package(module: str) -> str:
+    """Returns the physhsi/ package (or top-level module) a module belongs to: its first two name parts."""
     return ".".join(module.split(".")[:2])
 
 
@@ -100,6 +114,7 @@ def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:
 
 
 def _physhsi_edges() -> dict[str, set[str]]:
+    """Returns the import graph of physhsi/ restricted to its own modules (no self-edges)."""
     graph = _graph(["physhsi"])
     return {m: {d for d in deps if d in graph and d != m} for m, deps in graph.items()}
 
@@ -117,6 +132,7 @@ def test_no_package_import_circle_in_physhsi() -> None:
 
 
 def _offenders(tops: Iterable[str], banned: Iterable[str]) -> list[str]:
+    """Returns "module imports dep" for each import of `tops` whose root package is in `banned`."""
     roots = tuple(banned)
     return sorted(
         f"{module} imports {dep}"
@@ -133,6 +149,12 @@ def test_library_packages_do_not_import_the_service() -> None:
 @pytest.mark.xfail(strict=True, reason="transport package not yet split out (issue 15)")
 def test_actors_do_not_import_learner() -> None:
     assert _offenders(["actors"], ["learner"]) == []
+
+
+def test_the_reader_sees_function_local_imports() -> None:
+    graph = _graph(["physhsi"])
+    assert "physhsi.motion.library" in graph["physhsi.envs.motion_hooks"]  # inside task_motion_library()
+    assert "physhsi.features" in graph["physhsi.envs.vec_env"]  # `from physhsi import features as F`
 
 
 def test_the_checker_sees_a_circle() -> None:
