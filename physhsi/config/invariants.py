@@ -51,7 +51,6 @@ RULES: tuple[Rule, ...] = _rules(
     {
         "env.sim_hz": at_least(1),
         "env.control_hz": at_least(1),
-        "env.num_envs": at_least(1),
         "env.amp_history": at_least(2),
         "env.rsi_prob": within(0, 1),
         "env.scene_pool_size": at_least(1),
@@ -101,7 +100,6 @@ RULES: tuple[Rule, ...] = _rules(
         "actors.max_actors": at_least(1),
         "actors.envs_per_actor": at_least(1),
         "actors.max_unacked_fragments": at_least(1),
-        "actors.send_queue_size": at_least(1),
         "actors.torch_threads": at_least(1),
         "actors.max_restarts": at_least(-1),  # Ray: -1 = restart forever
         "actors.heartbeat_seconds": above(0),

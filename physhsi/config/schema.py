@@ -29,7 +29,6 @@ class EnvConfig:
 
     sim_hz: int = opt(120, "physics rate; 120 Hz as ASE (1/60 s x 2 substeps)")
     control_hz: int = opt(30, "policy rate")
-    num_envs: int = opt(16, "environments stepped by one vector env (one actor)")
     physics_threads: int = opt(
         1,
         "threads stepping one vector env's physics (MuJoCo releases the GIL); 1 = the actor's own thread. "
@@ -186,7 +185,6 @@ class ActorsConfig:
     )
     envs_per_actor: int = opt(16, "environments per actor")
     max_unacked_fragments: int = opt(2, "backpressure credit K: fragments an actor may have unacknowledged")
-    send_queue_size: int = opt(4, "fragments an actor buffers for sending")
     torch_threads: int = opt(1, "torch threads per actor")
     max_restarts: int = opt(3, "Ray restarts of a failed actor (-1 = forever)")
     heartbeat_seconds: float = opt(2.0, "interval of an actor's heartbeat")
