@@ -29,9 +29,9 @@ from physhsi.models import InferencePolicy, PolicyState
 from physhsi.seeding import derive_seed
 
 if TYPE_CHECKING:
-    from learner.service.client import FragmentStream, LearnerClient
-    from learner.service.weights import WeightSource, WeightsSnapshot
     from physhsi.envs.vec_env import VecEnv
+    from transport.client import FragmentStream, LearnerClient
+    from transport.weights import WeightSource, WeightsSnapshot
 
 log = logging.getLogger(__name__)
 R = TypeVar("R")
@@ -102,7 +102,7 @@ class _PolicyHolder:
 
 def _weight_source(client: LearnerClient, opts: WorkerOptions, cfg: Config, actor_id: str) -> WeightSource:
     if opts.redis_url:
-        from learner.service.weights_redis import RedisWeightSource, redis_client
+        from transport.weights_redis import RedisWeightSource, redis_client
 
         return RedisWeightSource(redis_client(opts.redis_url), cfg.service.redis_prefix)
     return client.weights(actor_id)
@@ -176,7 +176,7 @@ def run_worker(
     """Runs one actor until `stop` is set (or `opts.max_fragments`); returns what it did."""
     import torch
 
-    from learner.service.client import LearnerClient
+    from transport.client import LearnerClient
 
     torch.set_num_threads(max(1, cfg.actors.torch_threads))
     incarnation = incarnation or new_incarnation()

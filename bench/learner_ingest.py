@@ -75,9 +75,9 @@ def _sender(
 
     Puts `index` on `ready` once registered with its stream open and its messages encoded.
     """
-    from learner.service.client import LearnerClient
-    from learner.service.codec import encode_fragment
     from learner.service.synthetic import synthetic_fragment
+    from transport.client import LearnerClient
+    from transport.codec import encode_fragment
 
     _pin(cpus)
     actor, incarnation = f"ingest-{index}", f"inc-{index}"
@@ -237,8 +237,8 @@ def run_plan(
 
 def _wire_bytes(shapes: Shapes) -> int:
     """Returns the serialized size of one synthetic fragment of `shapes` (what a sender streams)."""
-    from learner.service.codec import encode_fragment
     from learner.service.synthetic import synthetic_fragment
+    from transport.codec import encode_fragment
 
     frag = synthetic_fragment(np.random.default_rng(0), steps=shapes.steps, envs=shapes.envs,
                               obs_dim=shapes.obs_dim, amp_dim=shapes.amp_dim, task=shapes.task)  # fmt: skip

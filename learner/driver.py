@@ -170,7 +170,7 @@ class RemoteLearner:
     """A running learner reached over gRPC: the same `status()` / control surface as the in-process one."""
 
     def __init__(self, address: str, token: str) -> None:
-        from learner.service.client import LearnerClient
+        from transport.client import LearnerClient
 
         self.grpc_address = address
         self.client = LearnerClient(address, token)
@@ -257,9 +257,9 @@ def _start_learner(cfg: Config, opts: TrainOptions, run_dir: Path) -> LocalLearn
 
 def _preflight(cfg: Config, opts: TrainOptions) -> None:
     """Raises the refusals a run can know up front, before any side effect (run-dir files, Ray, threads)."""
-    from learner.service.auth import check_bind
-    from learner.service.weights_redis import redis_client
     from physhsi.envs import get_task
+    from transport.auth import check_bind
+    from transport.weights_redis import redis_client
 
     get_task(cfg.task.name)  # an unknown task fails here, before Ray and the service start
     if not opts.learner:

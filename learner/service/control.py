@@ -17,12 +17,11 @@ from typing import Any
 
 import redis
 
-from learner.service.ids import id_problem
 from physhsi.errors import ConfigError, PhyshsiError
+from transport.ids import id_problem
+from transport.weights_redis import REDIS_ERRORS
 
 log = logging.getLogger(__name__)
-
-REDIS_ERRORS = (redis.ConnectionError, redis.TimeoutError)
 
 
 @dataclass(frozen=True)

@@ -97,8 +97,8 @@ def build_service(
 
     The bind/token check runs first, before building a (possibly large) core.
     """
-    from learner.service.auth import check_bind
     from learner.service.server import LearnerService, ServiceOptions
+    from transport.auth import check_bind
 
     check_bind(cfg.service.bind, cfg.service.token)
     obs, amp = resolve_dims(cfg, obs_dim, amp_dim)

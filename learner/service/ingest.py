@@ -23,15 +23,15 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 
-from learner.service.codec import decode_fragment
 from learner.service.control import ActorRecord, ControlState
-from learner.service.ids import check_id
 from learner.service.status.tracker import StatusTracker
 from physhsi.config import PPOConfig, ServiceConfig
 from physhsi.errors import DataError
 from physhsi.fragment import Fragment, ValueBounds
 from physhsi.humanoid.constants import NUM_DOFS
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
+from transport.codec import decode_fragment
+from transport.ids import check_id
 
 SEEN_WINDOW = ServiceConfig().seq_window  # default seq window: seqs remembered per (actor, incarnation)
 MAX_SEQ = (1 << 53) - 1  # ~3e6 years at 100 fragments/s; also exact as a float in JSON consumers

@@ -11,7 +11,6 @@ from typing import Any
 
 import grpc
 
-from learner.service.auth import TokenInterceptor, check_bind
 from learner.service.control import ControlState, RedisControlMirror
 from learner.service.health import NOT_SERVING, HealthServicer
 from learner.service.ingest import FragmentDims, IngestLimits, IngestPipeline
@@ -23,12 +22,13 @@ from learner.service.status.tracker import StatusTracker
 from learner.service.status_http import StatusHTTPServer
 from learner.service.trainer_loop import Checkpointer, Core, TrainingLoop, core_counters
 from learner.service.version_mark import VersionMarkSink
-from learner.service.weights import MultiSink, WeightHub, WeightSink
-from learner.service.weights_redis import RedisWeightSink, redis_client
 from learner.service.wire import SERVICE_NAME, add_health_servicer, add_learner_servicer
 from physhsi.config import ActorsConfig, Config, LearnerConfig, PPOConfig, ServiceConfig
 from physhsi.errors import ConfigError
 from physhsi.humanoid.constants import NUM_DOFS
+from transport.auth import TokenInterceptor, check_bind
+from transport.weights import MultiSink, WeightHub, WeightSink
+from transport.weights_redis import RedisWeightSink, redis_client
 
 log = logging.getLogger(__name__)
 

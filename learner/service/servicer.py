@@ -3,7 +3,7 @@
 It holds no training logic. Status codes: INVALID_ARGUMENT for a bad fragment (message names the field),
 RESOURCE_EXHAUSTED when an actor exceeds its rate limit or too many actors are registered,
 FAILED_PRECONDITION for a fragment of an unregistered (e.g. expired) actor: the client re-registers and resends,
-UNAUTHENTICATED from `auth.TokenInterceptor`. Identifiers follow `learner.service.ids`.
+UNAUTHENTICATED from `auth.TokenInterceptor`. Identifiers follow `transport.ids`.
 """
 
 from __future__ import annotations
@@ -15,15 +15,15 @@ from typing import Any
 
 import grpc
 
-from learner.service.codec import FRAGMENT_SCHEMA_VERSION
 from learner.service.control import ControlState, TooManyActors
-from learner.service.ids import check_id
 from learner.service.ingest import MAX_SEQ, FragmentDims, IngestPipeline, NotRegistered, RateLimited
 from learner.service.limits import StreamBudget
-from learner.service.weights import WeightHub
 from physhsi.config import ActorsConfig
 from physhsi.errors import ConfigError, DataError
 from protos.physhsi.v1 import fragment_pb2, learner_pb2, learner_pb2_grpc
+from transport.codec import FRAGMENT_SCHEMA_VERSION
+from transport.ids import check_id
+from transport.weights import WeightHub
 
 
 @dataclass(frozen=True)
@@ -118,7 +118,7 @@ class LearnerServicer(learner_pb2_grpc.LearnerServicer):
     ) -> learner_pb2.RegisterReply:
         """Registers (or re-registers) an actor and returns the learner's contract values.
 
-        Aborts INVALID_ARGUMENT naming the field when an id breaks the rules of `learner.service.ids` or
+        Aborts INVALID_ARGUMENT naming the field when an id breaks the rules of `transport.ids` or
         `next_seq` (where the incarnation's seq window starts, see `ingest.SeqWindow`) exceeds MAX_SEQ.
         """
         try:

@@ -27,9 +27,9 @@ from typing import Any
 from prometheus_client import CollectorRegistry, generate_latest
 from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily, Metric
 
-from learner.service.auth import token_matches
 from learner.service.previews import PreviewStore
 from physhsi.errors import PhyshsiError
+from transport.auth import token_matches
 
 log = logging.getLogger(__name__)
 StatusFn = Callable[[], dict[str, Any]]

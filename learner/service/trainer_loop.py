@@ -17,9 +17,9 @@ import numpy as np
 from learner.service.control import ControlState
 from learner.service.ingest import IngestPipeline
 from learner.service.status.tracker import StatusTracker
-from learner.service.weights import WeightSink
 from physhsi.errors import DataError
 from physhsi.fragment import Fragment
+from transport.weights import WeightSink
 
 log = logging.getLogger(__name__)
 

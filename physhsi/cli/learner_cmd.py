@@ -55,7 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _config(args: argparse.Namespace) -> Config:
     """Returns the resolved config with the endpoint/run-dir/token arguments applied."""
-    from learner.service.auth import resolve_token
+    from transport.auth import resolve_token
 
     cfg = config_from_args(args)
     s = cfg.service

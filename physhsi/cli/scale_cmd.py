@@ -26,8 +26,8 @@ def run(args: argparse.Namespace) -> int:
     """
     import grpc
 
-    from learner.service.client import LearnerClient, rpc_error_line
     from physhsi.errors import ConfigError, PhyshsiError
+    from transport.client import LearnerClient, rpc_error_line
 
     if args.actors is None and not args.pause and not args.unpause:
         raise ConfigError("nothing to change: give --actors K, --pause or --unpause")

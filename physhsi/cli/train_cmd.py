@@ -52,7 +52,7 @@ def resolve(args: argparse.Namespace) -> Config:
         device=args.device or cfg.learner.device,
         run_dir=args.resume or args.run_dir or cfg.learner.run_dir,
     )
-    from learner.service.auth import resolve_token
+    from transport.auth import resolve_token
 
     service = dataclasses.replace(
         cfg.service,

@@ -16,11 +16,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from learner.service.client import LearnerClient
 from learner.service.core_factory import resolve_dims
 from learner.service.synthetic import synthetic_fragment
 from physhsi.config import load_config
 from tests.support.train_support import wait_for
+from transport.client import LearnerClient
 
 OBS, AMP = 10, 16
 LINE = re.compile(r"learner listening grpc=(\S+):(\d+) status=(\S+):(\d+)")

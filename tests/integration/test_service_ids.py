@@ -17,8 +17,6 @@ import grpc
 import numpy as np
 import pytest
 
-from learner.service.client import LearnerClient
-from learner.service.codec import encode_fragment
 from learner.service.server import LearnerService
 from learner.service.sink_learner import SinkCore
 from learner.service.status_http import StatusHTTPServer
@@ -27,6 +25,8 @@ from physhsi.cli.main import main as cli_main
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
 from tests.support.redis_server import RedisServer, redis_server  # noqa: F401  (fixture)
 from tests.support.service_options import service_options
+from transport.client import LearnerClient
+from transport.codec import encode_fragment
 
 OBS, AMP, T, M = 10, 16, 4, 2
 

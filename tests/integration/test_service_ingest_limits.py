@@ -15,8 +15,6 @@ import grpc
 import numpy as np
 import pytest
 
-from learner.service.client import LearnerClient
-from learner.service.codec import encode_fragment, encode_tensor
 from learner.service.server import LearnerService
 from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
@@ -26,6 +24,8 @@ from physhsi.fragment import ValueBounds
 from protos.physhsi.v1 import fragment_pb2, health_pb2, learner_pb2
 from tests.support.service_options import service_options
 from tests.support.train_support import wait_for
+from transport.client import LearnerClient
+from transport.codec import encode_fragment, encode_tensor
 
 OBS, AMP, T, M = 10, 16, 4, 2
 Mutation = Callable[[fragment_pb2.TrajectoryFragment], None]

@@ -10,7 +10,6 @@ import grpc
 import numpy as np
 import pytest
 
-from learner.service.client import LearnerClient
 from learner.service.health import SERVING
 from learner.service.limits import SPARE_STREAMS, STREAMS_PER_ACTOR, ConcurrencyLimits
 from learner.service.server import LearnerService
@@ -19,6 +18,7 @@ from learner.service.synthetic import mlp_arrays
 from protos.physhsi.v1 import learner_pb2
 from tests.support.service_options import service_options
 from tests.support.train_support import wait_for
+from transport.client import LearnerClient
 
 OBS, AMP = 10, 16
 MAX_ACTORS = 3  # -> 2 x 3 + SPARE_STREAMS long-lived streams

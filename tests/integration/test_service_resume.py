@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 
 from learner.checkpoint import list_checkpoints
-from learner.service.client import LearnerClient
-from learner.service.codec import encode_fragment
 from learner.service.core_factory import build_service, resolve_dims
 from learner.service.synthetic import synthetic_fragment
 from learner.service.version_mark import read_mark
 from physhsi.config import Config, load_config
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
+from transport.client import LearnerClient
+from transport.codec import encode_fragment
 
 T, M = 8, 2
 

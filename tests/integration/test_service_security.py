@@ -10,8 +10,6 @@ import grpc
 import numpy as np
 import pytest
 
-from learner.service.client import LearnerClient, LearnerRejected
-from learner.service.codec import FRAGMENT_SCHEMA_VERSION, encode_fragment, encode_tensor
 from learner.service.health import SERVING
 from learner.service.server import LearnerService
 from learner.service.sink_learner import SinkCore
@@ -19,6 +17,8 @@ from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.errors import ConfigError, DataError
 from protos.physhsi.v1 import fragment_pb2
 from tests.support.service_options import service_options
+from transport.client import LearnerClient, LearnerRejected
+from transport.codec import FRAGMENT_SCHEMA_VERSION, encode_fragment, encode_tensor
 
 OBS, AMP, T, M = 10, 16, 4, 2
 TOKEN = "s3cret-token"

@@ -13,8 +13,6 @@ import numpy as np
 import pytest
 from prometheus_client.parser import text_string_to_metric_families
 
-from learner.service.client import LearnerClient
-from learner.service.codec import encode_fragment
 from learner.service.server import LearnerService
 from learner.service.sink_learner import SinkCore
 from learner.service.status.document import STATUS_SCHEMA_VERSION
@@ -22,6 +20,8 @@ from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.cli.main import main
 from physhsi.fragment import Fragment
 from tests.support.service_options import service_options
+from transport.client import LearnerClient
+from transport.codec import encode_fragment
 
 OBS, AMP, T, M = 10, 16, 4, 2
 

@@ -11,13 +11,13 @@ import grpc
 import numpy as np
 import pytest
 
-from learner.service.client import LearnerClient, LearnerRejected
-from learner.service.codec import encode_fragment
 from learner.service.server import LearnerService
 from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.fragment import Fragment
 from tests.support.service_options import service_options
+from transport.client import LearnerClient, LearnerRejected
+from transport.codec import encode_fragment
 
 OBS, AMP, T, M = 10, 16, 4, 2
 

@@ -8,14 +8,14 @@ import time
 import numpy as np
 import pytest
 
-from learner.service.client import LearnerClient
-from learner.service.codec import encode_fragment
 from learner.service.server import LearnerService
 from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
-from learner.service.weights_redis import RedisWeightSink, RedisWeightSource, redis_client
 from tests.support.redis_server import RedisServer, redis_server  # noqa: F401  (fixture)
 from tests.support.service_options import service_options
+from transport.client import LearnerClient
+from transport.codec import encode_fragment
+from transport.weights_redis import RedisWeightSink, RedisWeightSource, redis_client
 
 OBS, AMP, T, M = 10, 16, 4, 2
 ARRAYS = mlp_arrays(np.random.default_rng(0), OBS, (8,), 28)

@@ -16,7 +16,7 @@ pytestmark = [pytest.mark.ray, pytest.mark.slow]
 
 
 def test_sigkilled_actor_is_restarted_and_training_continues(tmp_path: Path) -> None:
-    from learner.service.client import LearnerClient
+    from transport.client import LearnerClient
 
     run = TrainThread(load_config("configs/smoke.yaml", [f"learner.run_dir={tmp_path}"]))
     try:

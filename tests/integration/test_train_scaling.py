@@ -19,7 +19,7 @@ def _live_actors(status: dict) -> int:
 
 
 def test_scale_up_and_down_without_restart(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from learner.service.client import LearnerClient
+    from transport.client import LearnerClient
 
     run = TrainThread(load_config("configs/smoke.yaml", [f"learner.run_dir={tmp_path}"]))
     try:

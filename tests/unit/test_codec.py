@@ -5,7 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from learner.service.codec import (
+from learner.service.synthetic import synthetic_fragment
+from physhsi.errors import DataError
+from physhsi.fragment import Fragment
+from protos.physhsi.v1 import fragment_pb2
+from transport.codec import (
     FRAGMENT_SCHEMA_VERSION,
     decode_fragment,
     decode_fragment_bytes,
@@ -16,10 +20,6 @@ from learner.service.codec import (
     encode_tensor,
     encode_weights,
 )
-from learner.service.synthetic import synthetic_fragment
-from physhsi.errors import DataError
-from physhsi.fragment import Fragment
-from protos.physhsi.v1 import fragment_pb2
 
 OBS, AMP = 12, 20
 

@@ -6,11 +6,11 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from learner.service.codec import FRAGMENT_TENSORS, decode_fragment, decode_fragment_bytes, encode_fragment
 from learner.service.synthetic import synthetic_fragment
 from physhsi.errors import DataError
 from physhsi.fragment import Fragment
 from protos.physhsi.v1 import fragment_pb2
+from transport.codec import FRAGMENT_TENSORS, decode_fragment, decode_fragment_bytes, encode_fragment
 
 OBS, AMP = 6, 8
 _VALID = encode_fragment(

@@ -192,7 +192,7 @@ def test_value_invariants_name_the_file(tmp_path: Path) -> None:
     ],
 )
 def test_saved_config_redacts_the_redis_password(tmp_path: Path, url: str, saved: str) -> None:
-    from learner.service.weights_redis import redis_client
+    from transport.weights_redis import redis_client
 
     cfg = load_config(overrides=[f"service.redis_url={url}"])
     text = save_config(cfg, tmp_path / "config.yaml").read_text()

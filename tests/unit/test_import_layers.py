@@ -1,4 +1,5 @@
-"""Import layering (issue 15): no import circle inside physhsi/, library packages stay below the service.
+"""Import layering (issue 15): no import circle inside physhsi/, library packages stay below the service,
+actors and the shared transport never import the learner.
 
 Imports are read with `ast` (module-level and function-local, `TYPE_CHECKING` blocks included), nothing is
 imported. A module imports `a.b` when it says `import a.b`, `from a import b` (b a submodule) or
@@ -11,8 +12,6 @@ from __future__ import annotations
 import ast
 from collections.abc import Iterable
 from pathlib import Path
-
-import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 # physhsi/ packages and modules below the service (features and kernels moved up out of envs/, issue 15)
@@ -27,7 +26,7 @@ LIBRARY_PACKAGES = (
     "kernels",
     "geometry",
 )
-SERVICE_ROOTS = ("learner", "actors", "ray")
+SERVICE_ROOTS = ("learner", "actors", "transport", "ray")
 
 
 def _module_name(path: Path) -> str:
@@ -146,9 +145,12 @@ def test_library_packages_do_not_import_the_service() -> None:
     assert _offenders([f"physhsi/{p}" for p in LIBRARY_PACKAGES], SERVICE_ROOTS) == []
 
 
-@pytest.mark.xfail(strict=True, reason="transport package not yet split out (issue 15)")
 def test_actors_do_not_import_learner() -> None:
     assert _offenders(["actors"], ["learner"]) == []
+
+
+def test_transport_imports_neither_side() -> None:
+    assert _offenders(["transport"], ["learner", "actors"]) == []
 
 
 def test_the_reader_sees_function_local_imports() -> None:

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from learner.service.codec import encode_fragment
 from learner.service.control import ControlState
 from learner.service.ingest import FragmentDims, IngestLimits, IngestPipeline
 from learner.service.server import ServiceOptions
@@ -13,6 +12,7 @@ from learner.service.status.tracker import StatusTracker
 from learner.service.synthetic import synthetic_fragment
 from physhsi.config import Config, PPOConfig, ServiceConfig
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
+from transport.codec import encode_fragment
 
 OBS, AMP = 5, 6
 

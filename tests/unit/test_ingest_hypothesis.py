@@ -17,9 +17,7 @@ import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from learner.service.codec import EPISODE_TENSORS, decode_fragment, encode_fragment, encode_tensor
 from learner.service.control import ControlState
-from learner.service.ids import MAX_ID_CHARS
 from learner.service.ingest import MAX_SEQ, SEEN_WINDOW, FragmentDims, IngestLimits, IngestPipeline
 from learner.service.status.tracker import StatusTracker
 from learner.service.synthetic import synthetic_fragment
@@ -27,6 +25,8 @@ from physhsi.config import ServiceConfig
 from physhsi.errors import DataError
 from physhsi.models import RunningNorm
 from protos.physhsi.v1 import fragment_pb2
+from transport.codec import EPISODE_TENSORS, decode_fragment, encode_fragment, encode_tensor
+from transport.ids import MAX_ID_CHARS
 
 OBS, AMP, T, M = 6, 8, 3, 2
 Mutation = Callable[[fragment_pb2.TrajectoryFragment], None]

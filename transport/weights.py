@@ -3,7 +3,7 @@
 A sink publishes (version, named arrays); a source's `poll(have_version, timeout)` returns a snapshot only
 when a newer version exists, so an actor never downloads weights it already has. The gRPC backend is the
 embedded default (`WeightHub` on the learner + `GrpcWeightSource` on the actor); the Redis backend is in
-`learner.service.weights_redis`. The payload is always a serialized `physhsi.v1.WeightsUpdate`.
+`transport.weights_redis`. The payload is always a serialized `physhsi.v1.WeightsUpdate`.
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from typing import Protocol
 import grpc
 import numpy as np
 
-from learner.service.codec import decode_weights, encode_weights
 from protos.physhsi.v1 import learner_pb2, learner_pb2_grpc
+from transport.codec import decode_weights, encode_weights
 
 log = logging.getLogger(__name__)
 

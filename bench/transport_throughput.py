@@ -1,6 +1,6 @@
 """Transport benchmark: fragment streaming into the learner and weight broadcast, on loopback.
 
-    .venv/bin/python bench/transport.py [--quick]
+    .venv/bin/python bench/transport_throughput.py [--quick]
 
 1. Baseline: encode + serialize (and parse + decode + validate) of the same paper-size fragment
    (T=32 x M=16, obs 150, amp 228 -> ~0.85 MB) in this process, as bytes/s.
@@ -28,16 +28,16 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from learner.service.client import LearnerClient
-from learner.service.codec import decode_fragment_bytes, encode_fragment
 from learner.service.server import LearnerService, ServiceOptions
 from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
-from learner.service.weights import GrpcWeightSource, WeightSource
-from learner.service.weights_redis import RedisWeightSink, RedisWeightSource, redis_client
 from physhsi.config import Config
 from physhsi.config.loader import with_values
 from physhsi.humanoid.constants import NUM_DOFS
+from transport.client import LearnerClient
+from transport.codec import decode_fragment_bytes, encode_fragment
+from transport.weights import GrpcWeightSource, WeightSource
+from transport.weights_redis import RedisWeightSink, RedisWeightSource, redis_client
 
 OBS, AMP, T, M = 150, 228, 32, 16
 

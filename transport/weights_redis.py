@@ -17,11 +17,13 @@ from collections.abc import Callable
 import numpy as np
 import redis
 
-from learner.service.codec import decode_weights_bytes, encode_weights
-from learner.service.control import REDIS_ERRORS
-from learner.service.weights import WeightsSnapshot
 from physhsi.config.loader import is_redacted
 from physhsi.errors import ConfigError
+from transport.codec import decode_weights_bytes, encode_weights
+from transport.weights import WeightsSnapshot
+
+# The Redis failures that mean 'the store is unreachable right now' (retried, reported), not a bug.
+REDIS_ERRORS = (redis.ConnectionError, redis.TimeoutError)
 
 log = logging.getLogger(__name__)
 

@@ -12,11 +12,11 @@ from collections.abc import Mapping
 import numpy as np
 from google.protobuf.message import DecodeError
 
-from learner.service.ids import check_id
 from physhsi.errors import DataError
 from physhsi.fragment import Fragment, ValueBounds
 from physhsi.humanoid.constants import NUM_DOFS
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
+from transport.ids import check_id
 
 FRAGMENT_SCHEMA_VERSION = 1
 MAX_TENSOR_RANK = 8
@@ -149,7 +149,7 @@ def _decode_episodes(stats: fragment_pb2.EpisodeStats) -> dict[str, np.ndarray]:
 def check_header(msg: fragment_pb2.TrajectoryFragment) -> None:
     """Raises DataError when the schema version or an identifier field of `msg` is unusable.
 
-    Identifiers follow `learner.service.ids` (1-128 characters of [A-Za-z0-9._:@/-]).
+    Identifiers follow `transport.ids` (1-128 characters of [A-Za-z0-9._:@/-]).
     """
     if msg.schema_version != FRAGMENT_SCHEMA_VERSION:
         raise DataError(

@@ -24,12 +24,12 @@ from typing import Any
 
 import grpc
 
-from learner.service.auth import bearer_metadata
-from learner.service.codec import encode_fragment
-from learner.service.weights import GrpcWeightSource
 from physhsi.errors import DataError, PhyshsiError
 from physhsi.fragment import Fragment
 from protos.physhsi.v1 import fragment_pb2, health_pb2, health_pb2_grpc, learner_pb2, learner_pb2_grpc
+from transport.auth import bearer_metadata
+from transport.codec import encode_fragment
+from transport.weights import GrpcWeightSource
 
 log = logging.getLogger(__name__)
 FATAL_CODES = {
