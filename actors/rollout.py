@@ -10,60 +10,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 
 from physhsi.fragment import Fragment
 from physhsi.humanoid.constants import NUM_DOFS
-
-
-class StepLike(Protocol):
-    """What `VecEnv.step` returns (see physhsi.envs.vec_env.VecStep)."""
-
-    @property
-    def obs(self) -> np.ndarray: ...
-
-    @property
-    def amp_obs(self) -> np.ndarray: ...
-
-    @property
-    def reward(self) -> np.ndarray: ...
-
-    @property
-    def terminated(self) -> np.ndarray: ...
-
-    @property
-    def truncated(self) -> np.ndarray: ...
-
-    @property
-    def final_obs(self) -> np.ndarray: ...
-
-    @property
-    def episode_return(self) -> np.ndarray: ...
-
-    @property
-    def episode_success(self) -> np.ndarray: ...
-
-
-class EnvsLike(Protocol):
-    """A vector environment of M envs with auto-reset."""
-
-    num_envs: int
-
-    def reset(self) -> np.ndarray: ...
-
-    def step(self, actions: np.ndarray) -> StepLike: ...
-
-
-class PolicyLike(Protocol):
-    """A CPU policy: actions [M, 28] and log-probs [M] for observations [M, Do]."""
-
-    version: int
-
-    def act(
-        self, obs: np.ndarray, deterministic: bool = False, rng: np.random.Generator | None = None
-    ) -> tuple[np.ndarray, np.ndarray]: ...
+from physhsi.interfaces import EnvsLike, PolicyLike, StepLike
 
 
 @dataclass(frozen=True)

@@ -30,8 +30,8 @@ from physhsi.seeding import derive_seed
 
 if TYPE_CHECKING:
     from physhsi.envs.vec_env import VecEnv
+    from physhsi.interfaces import WeightSource, WeightsSnapshot
     from transport.client import FragmentStream, LearnerClient
-    from transport.weights import WeightSource, WeightsSnapshot
 
 log = logging.getLogger(__name__)
 R = TypeVar("R")

@@ -34,9 +34,10 @@ from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.config import Config
 from physhsi.config.loader import with_values
 from physhsi.humanoid.constants import NUM_DOFS
+from physhsi.interfaces import WeightSource
 from transport.client import LearnerClient
 from transport.codec import decode_fragment_bytes, encode_fragment
-from transport.weights import GrpcWeightSource, WeightSource
+from transport.weights import GrpcWeightSource
 from transport.weights_redis import RedisWeightSink, RedisWeightSource, redis_client
 
 OBS, AMP, T, M = 150, 228, 32, 16

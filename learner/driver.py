@@ -20,13 +20,16 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from learner.periodic_eval import PeriodicEval, service_eval
 from physhsi import metric_keys as mk
 from physhsi.config import Config, load_config, save_config
 from physhsi.errors import ConfigError
 from physhsi.run.metrics_log import MetricsLog
+
+if TYPE_CHECKING:
+    from actors.pool import ActorPool
 
 log = logging.getLogger(__name__)
 CONFIG_FILE = "config.yaml"
@@ -351,7 +354,12 @@ RowFn = Callable[[dict[str, Any], float], dict[str, Any]]  # (status, seconds in
 
 
 def _supervise(
-    learner: Any, pool: Any, metrics: MetricsLog, opts: TrainOptions, stop: threading.Event, make_row: RowFn
+    learner: LocalLearner | RemoteLearner,
+    pool: ActorPool,
+    metrics: MetricsLog,
+    opts: TrainOptions,
+    stop: threading.Event,
+    make_row: RowFn,
 ) -> None:
     """Keeps the actor count at the desired value and reports progress until a stop condition holds."""
     t0 = time.monotonic()

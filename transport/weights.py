@@ -12,40 +12,15 @@ import logging
 import threading
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Protocol
 
 import grpc
 import numpy as np
 
+from physhsi.interfaces import WeightSink, WeightsSnapshot
 from protos.physhsi.v1 import learner_pb2, learner_pb2_grpc
 from transport.codec import decode_weights, encode_weights
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class WeightsSnapshot:
-    """One published policy: `version` and name -> array (as `PolicyState.to_arrays()`)."""
-
-    version: int
-    arrays: dict[str, np.ndarray]
-
-
-class WeightSink(Protocol):
-    """Where the learner publishes weights."""
-
-    def publish(self, version: int, arrays: dict[str, np.ndarray]) -> None: ...
-
-    def close(self) -> None: ...
-
-
-class WeightSource(Protocol):
-    """Where an actor gets weights from."""
-
-    def poll(self, have_version: int, timeout: float = 0.0) -> WeightsSnapshot | None: ...
-
-    def close(self) -> None: ...
 
 
 class WeightHub:

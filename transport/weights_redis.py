@@ -19,8 +19,8 @@ import redis
 
 from physhsi.config.loader import is_redacted
 from physhsi.errors import ConfigError
+from physhsi.interfaces import WeightsSnapshot
 from transport.codec import decode_weights_bytes, encode_weights
-from transport.weights import WeightsSnapshot
 
 # The Redis failures that mean 'the store is unreachable right now' (retried, reported), not a bug.
 REDIS_ERRORS = (redis.ConnectionError, redis.TimeoutError)

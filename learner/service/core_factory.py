@@ -11,7 +11,7 @@ from __future__ import annotations
 import logging
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,6 +19,10 @@ from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays
 from learner.service.trainer_loop import Checkpointer
 from learner.service.version_mark import version_after_restart
+from physhsi.interfaces import Core
+
+if TYPE_CHECKING:
+    from learner.service.server import LearnerService
 from physhsi.config import Config
 from physhsi.humanoid.constants import NUM_DOFS
 
@@ -92,7 +96,7 @@ def build_service(
     core: str = "learner",
     obs_dim: int | None = None,
     amp_dim: int | None = None,
-) -> Any:
+) -> LearnerService:
     """Returns an unstarted LearnerService for `cfg` with the real Learner (or the transport-only sink).
 
     The bind/token check runs first, before building a (possibly large) core.
@@ -103,10 +107,12 @@ def build_service(
     check_bind(cfg.service.bind, cfg.service.token)
     obs, amp = resolve_dims(cfg, obs_dim, amp_dim)
     checkpointer = None
+    the_core: Core
     if core == "sink":
-        the_core: Any = sink_core(cfg, obs)
+        sink = sink_core(cfg, obs)
+        the_core = sink
         if resume:  # the sink has no checkpoints; its versions still must not go backwards
-            the_core.version = version_after_restart(the_core.version, cfg.learner.run_dir)
+            sink.version = version_after_restart(sink.version, cfg.learner.run_dir)
     else:
         the_core, checkpointer = learner_core(cfg, obs, amp, resume)
     return LearnerService(the_core, ServiceOptions.from_config(cfg, obs, amp), checkpointer)

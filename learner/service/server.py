@@ -20,14 +20,15 @@ from learner.service.servicer import LearnerServicer, ServicerSettings
 from learner.service.status.document import build_status
 from learner.service.status.tracker import StatusTracker
 from learner.service.status_http import StatusHTTPServer
-from learner.service.trainer_loop import Checkpointer, Core, TrainingLoop, core_counters
+from learner.service.trainer_loop import Checkpointer, TrainingLoop, core_counters
 from learner.service.version_mark import VersionMarkSink
 from learner.service.wire import SERVICE_NAME, add_health_servicer, add_learner_servicer
 from physhsi.config import ActorsConfig, Config, LearnerConfig, PPOConfig, ServiceConfig
 from physhsi.errors import ConfigError
 from physhsi.humanoid.constants import NUM_DOFS
+from physhsi.interfaces import Core, WeightSink
 from transport.auth import TokenInterceptor, check_bind
-from transport.weights import MultiSink, WeightHub, WeightSink
+from transport.weights import MultiSink, WeightHub
 from transport.weights_redis import RedisWeightSink, redis_client
 
 log = logging.getLogger(__name__)

@@ -10,39 +10,16 @@ import logging
 import threading
 import time
 from collections.abc import Callable
-from typing import Any, Protocol
-
-import numpy as np
+from typing import Any
 
 from learner.service.control import ControlState
 from learner.service.ingest import IngestPipeline
 from learner.service.status.tracker import StatusTracker
 from physhsi.errors import DataError
 from physhsi.fragment import Fragment
-from transport.weights import WeightSink
+from physhsi.interfaces import Core, WeightSink
 
 log = logging.getLogger(__name__)
-
-
-class PolicyStateLike(Protocol):
-    """A versioned policy snapshot (`physhsi.models.PolicyState` satisfies it)."""
-
-    @property
-    def version(self) -> int: ...
-
-    def to_arrays(self) -> dict[str, np.ndarray]: ...
-
-
-class Core(Protocol):
-    """What the service needs from a learner core (`learner.learner.Learner` satisfies it)."""
-
-    def ingest(self, fragment: Fragment) -> bool: ...
-
-    def ready(self) -> bool: ...
-
-    def update(self) -> dict[str, float]: ...
-
-    def policy_state(self) -> PolicyStateLike: ...
 
 
 def core_counters(core: Any) -> dict[str, float]:

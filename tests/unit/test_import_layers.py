@@ -25,6 +25,7 @@ LIBRARY_PACKAGES = (
     "features",
     "kernels",
     "geometry",
+    "interfaces",
 )
 SERVICE_ROOTS = ("learner", "actors", "transport", "ray")
 
