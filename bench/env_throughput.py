@@ -26,7 +26,7 @@ import numpy as np
 from physhsi.config import Config
 from physhsi.envs import make_vec_env
 from physhsi.envs.scene_model import build_template
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 
 
 class RawLoops:
@@ -63,7 +63,7 @@ class RawLoops:
 
 def env_step_seconds(env: Any, steps: int) -> float:
     """Returns seconds per env control step (per env) of `steps` VecEnv.step calls with standing actions."""
-    actions = np.tile(C.standing_action(), (env.num_envs, 1))
+    actions = np.tile(constants.standing_action(), (env.num_envs, 1))
     t0 = time.perf_counter()
     for _ in range(steps):
         env.step(actions)
@@ -96,14 +96,14 @@ def interleaved(env: Any, budget: int, rounds: int) -> dict[str, float]:
 def profile_parts(env: object, rounds: int) -> dict[str, float]:
     """Returns microseconds per env of each part of a `VecEnv.step` (best of 3), timed on its own on the
     env's live state: the physics loop (substeps + kinematics) and the compiled/numpy parts around it."""
-    from physhsi.envs import vec_env as V
+    from physhsi.envs import vec_env
 
     e: Any = env
     m, cfg = e.num_envs, e.cfg
-    actions = np.tile(C.standing_action(), (m, 1))
+    actions = np.tile(constants.standing_action(), (m, 1))
     parts: dict[str, Callable[[], object]] = {
         "step (all)": lambda: e.step(actions),
-        "physics loop": lambda: V._physics(e._pairs, range(m), cfg.substeps, e._clock),
+        "physics loop": lambda: vec_env._physics(e._pairs, range(m), cfg.substeps, e._clock),
         "control write": lambda: e._views.put_ctrl(actions),
         "gather": lambda: e._views.gather(e.raw),
         "evaluate (obs, reward, success, failure)": lambda: e._evaluate(e.raw, e.prev),

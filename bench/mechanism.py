@@ -29,12 +29,12 @@ import mujoco
 import numpy as np
 import torch
 
-from physhsi import features as F
+from physhsi import features
 from physhsi.config import Config, load_config
 from physhsi.envs import demo_sampler, make_vec_env, rsi_sampler
 from physhsi.envs.imitation_data import pose_action
 from physhsi.envs.motion_hooks import reference_state, task_motion_library
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 
 
 def _with(cfg: Config, section: str, **kw: object) -> Config:
@@ -77,9 +77,9 @@ def fresh_policy(cfg: Config, obs_dim: int, amp_dim: int) -> object:
 def check_stand(cfg: Config, task: str, envs: int) -> dict[str, dict[str, float]]:
     """Returns {policy name: {std: mean steps survived}}, plus min/max, for the stand check."""
     venv = make_vec_env(task, cfg, 1, seed=0)
-    stand = C.standing_action()
+    stand = constants.standing_action()
     policies = {
-        "zero action": lambda o: np.zeros((len(o), C.NUM_DOFS)),
+        "zero action": lambda o: np.zeros((len(o), constants.NUM_DOFS)),
         "standing action": lambda o: np.tile(stand, (len(o), 1)),
         "initial policy": fresh_policy(cfg, venv.obs_dim, venv.amp_dim),
     }
@@ -110,7 +110,9 @@ def check_rsi(cfg: Config, task: str, n: int, reseat: bool = True) -> dict[str, 
         core.reset(use_rsi=True)
         rejected += core.rejected_starts - before
         pen.append(core.object_penetration())
-        core.data.ctrl[:] = core.data.qpos[C.DOF_QPOS]  # hold the reference pose with the PD controller
+        core.data.ctrl[:] = core.data.qpos[
+            constants.DOF_QPOS
+        ]  # hold the reference pose with the PD controller
         mujoco.mj_step(core.model, core.data, nstep=15 * core.substeps)  # 0.5 s
         speed.append(float(np.linalg.norm(core.data.qvel[0:3])))
     return {
@@ -179,7 +181,9 @@ def check_separability(cfg: Config, task: str) -> dict[str, float]:
     agent = pd_tracked_transitions(cfg, task, n_starts=120, steps=40)
     demo = demo_sampler(cfg)(len(agent), np.random.default_rng(1))
     h = max(1, cfg.env.amp_history)
-    human = np.concatenate([np.arange(k * F.STATE_DIM, k * F.STATE_DIM + F.HUMANOID_DIM) for k in range(h)])
+    human = np.concatenate(
+        [np.arange(k * features.STATE_DIM, k * features.STATE_DIM + features.HUMANOID_DIM) for k in range(h)]
+    )
     hidden = tuple(cfg.amp.disc_hidden)
     out = {
         "transitions": float(len(agent)),
@@ -187,9 +191,9 @@ def check_separability(cfg: Config, task: str) -> dict[str, float]:
         "accuracy_humanoid_only": separability(demo[:, human], agent[:, human], hidden),
     }
     for name in GROUPS:
-        sl = getattr(F, name)
+        sl = getattr(features, name)
         cols = np.concatenate(
-            [np.arange(k * F.STATE_DIM + sl.start, k * F.STATE_DIM + sl.stop) for k in range(h)]
+            [np.arange(k * features.STATE_DIM + sl.start, k * features.STATE_DIM + sl.stop) for k in range(h)]
         )
         out[f"accuracy_{name.lower()}"] = separability(demo[:, cols], agent[:, cols], hidden)
     return out
@@ -221,7 +225,7 @@ def check_style(checkpoint: str, envs: int = 16) -> dict[str, dict[str, float]]:
     cfg = checkpoint_config(read_checkpoint(checkpoint), checkpoint)
     learner = load_learner(checkpoint, demo_sampler(cfg))
     policy = InferencePolicy.from_state(learner.policy_state())
-    stand = C.standing_action().astype(np.float32)
+    stand = constants.standing_action().astype(np.float32)
     controllers = {
         "trained policy": lambda o: policy.act(o, deterministic=True)[0],
         "standing action": lambda o: np.tile(stand, (len(o), 1)),

@@ -18,9 +18,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core, as the brief measures
 
 import numpy as np
 
-from physhsi import features as F
-from physhsi.humanoid import constants as C
-from physhsi.humanoid import kinematics as K
+from physhsi import features
+from physhsi.humanoid import constants, kinematics
 from physhsi.motion.clip import load_clip
 from physhsi.motion.library import MotionLibrary, read_dataset, resample
 from physhsi.motion.synth import write_builtin
@@ -45,13 +44,18 @@ def _naive_demos(lib: MotionLibrary, n: int, rng: np.random.Generator) -> np.nda
         k = int(rng.integers(1, r["root_pos"].shape[0] - 1))
         sl = slice(k - 1, k + 2)
         pos, quat, dof = r["root_pos"][sl], r["root_quat"][sl], r["dof_pos"][sl]
-        lin, ang = K.root_linear_velocity(pos, lib.control_hz), K.root_angular_velocity(quat, lib.control_hz)
-        vel = K.dof_velocities(dof, lib.control_hz)
-        body, _ = K.forward_kinematics(pos, quat, dof)
+        lin, ang = (
+            kinematics.root_linear_velocity(pos, lib.control_hz),
+            kinematics.root_angular_velocity(quat, lib.control_hz),
+        )
+        vel = kinematics.dof_velocities(dof, lib.control_hz)
+        body, _ = kinematics.forward_kinematics(pos, quat, dof)
         obj_p = r.get("obj_pos", np.zeros((3, 3)))[:3]
         obj_q = r.get("obj_quat", np.tile([1.0, 0, 0, 0], (3, 1)))[:3]
-        s = F.state_features(pos, quat, lin, ang, dof, vel, body[:, list(C.KEY_BODY_IDS)], obj_p, obj_q)
-        rows.append(F.amp_observation(s[None, :2].transpose(1, 0, 2)))
+        s = features.state_features(
+            pos, quat, lin, ang, dof, vel, body[:, list(constants.KEY_BODY_IDS)], obj_p, obj_q
+        )
+        rows.append(features.amp_observation(s[None, :2].transpose(1, 0, 2)))
     return np.concatenate(rows)
 
 

@@ -27,7 +27,7 @@ from mujoco import rollout
 
 from physhsi.config import load_config
 from physhsi.envs import make_vec_env
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 
 SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
@@ -40,10 +40,10 @@ def scenes(m: int) -> tuple[list[mujoco.MjModel], list[mujoco.MjData], int]:
     template = core.templates[0]
     models = [template.private_model() for _ in range(m)]
     datas = [mujoco.MjData(mo) for mo in models]
-    target = C.ACTION_OFFSET + C.ACTION_SCALE * C.standing_action()
+    target = constants.ACTION_OFFSET + constants.ACTION_SCALE * constants.standing_action()
     for mo, d in zip(models, datas, strict=True):
         d.qpos[:] = core.data.qpos
-        d.ctrl[: C.NUM_DOFS] = target
+        d.ctrl[: constants.NUM_DOFS] = target
         mujoco.mj_forward(mo, d)
     return models, datas, core.substeps
 

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from learner.periodic_eval import PeriodicEval, service_eval
-from physhsi import metric_keys as mk
+from physhsi import metric_keys
 from physhsi.config import Config, load_config, save_config
 from physhsi.errors import ConfigError
 from physhsi.run.metrics_log import MetricsLog
@@ -120,13 +120,15 @@ def _metrics_row(
     counts. Fields an older learner's status lacks come out as None.
     """
     off = offset or RunOffset()
-    row: dict[str, Any] = {key: mk.status_value(status, path) for key, path in mk.STATUS_PATHS.items()}
-    row[mk.WALL_S] = round(off.wall_s + wall_s, 2)
-    row[mk.SAMPLES_RECEIVED] = off.samples_received + status["samples"]["received"]
-    row[mk.SAMPLES_TRAINED] = off.samples_trained + status["samples"]["trained"]
-    row[mk.UPDATES] = off.updates + status["updates"]
-    row[mk.ACTORS_ALIVE] = fresh_actors(status, fresh_within_s) if "actors" in status else None
-    return {key: row.get(key) for key in mk.CSV_COLUMNS}
+    row: dict[str, Any] = {
+        key: metric_keys.status_value(status, path) for key, path in metric_keys.STATUS_PATHS.items()
+    }
+    row[metric_keys.WALL_S] = round(off.wall_s + wall_s, 2)
+    row[metric_keys.SAMPLES_RECEIVED] = off.samples_received + status["samples"]["received"]
+    row[metric_keys.SAMPLES_TRAINED] = off.samples_trained + status["samples"]["trained"]
+    row[metric_keys.UPDATES] = off.updates + status["updates"]
+    row[metric_keys.ACTORS_ALIVE] = fresh_actors(status, fresh_within_s) if "actors" in status else None
+    return {key: row.get(key) for key in metric_keys.CSV_COLUMNS}
 
 
 def _fmt(value: Any, spec: str = ".3f") -> str:
@@ -136,12 +138,12 @@ def _fmt(value: Any, spec: str = ".3f") -> str:
 def progress_line(row: dict[str, Any], desired: int) -> str:
     """Returns the one-line progress summary printed while training."""
     return (
-        f"[{row[mk.WALL_S]:7.0f}s] samples {row[mk.SAMPLES_TRAINED]:,} trained"
-        f" / {row[mk.SAMPLES_RECEIVED]:,} recv ({row[mk.SAMPLES_PER_S]:.0f}/s)"
-        f"  v{row[mk.VERSION]}  updates {row[mk.UPDATES]}"
-        f"  task {_fmt(row[mk.TASK_REWARD])}  style {_fmt(row[mk.STYLE_REWARD])}"
-        f"  disc acc {_fmt(row[mk.DISC_DEMO_ACC], '.2f')}/{_fmt(row[mk.DISC_AGENT_ACC], '.2f')}"
-        f"  success {_fmt(row[mk.SUCCESS_RATE], '.2f')}  actors {row[mk.ACTORS_ALIVE]}/{desired}"
+        f"[{row[metric_keys.WALL_S]:7.0f}s] samples {row[metric_keys.SAMPLES_TRAINED]:,} trained"
+        f" / {row[metric_keys.SAMPLES_RECEIVED]:,} recv ({row[metric_keys.SAMPLES_PER_S]:.0f}/s)"
+        f"  v{row[metric_keys.VERSION]}  updates {row[metric_keys.UPDATES]}"
+        f"  task {_fmt(row[metric_keys.TASK_REWARD])}  style {_fmt(row[metric_keys.STYLE_REWARD])}"
+        f"  disc acc {_fmt(row[metric_keys.DISC_DEMO_ACC], '.2f')}/{_fmt(row[metric_keys.DISC_AGENT_ACC], '.2f')}"
+        f"  success {_fmt(row[metric_keys.SUCCESS_RATE], '.2f')}  actors {row[metric_keys.ACTORS_ALIVE]}/{desired}"
     )
 
 

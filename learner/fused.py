@@ -12,7 +12,7 @@ import torch
 from torch import nn
 
 from learner.amp import disc_accuracy, disc_bce_loss, squared_weights
-from physhsi import metric_keys as mk
+from physhsi import metric_keys
 from physhsi.config import AMPConfig
 from physhsi.models import Networks
 
@@ -89,11 +89,11 @@ def disc_loss(
     total = bce + amp.disc_grad_penalty * gp + amp.disc_logit_reg * logit_reg + amp.disc_weight_decay * decay
     demo_acc, agent_acc = disc_accuracy(demo_logits.detach(), agent_logits.detach())
     return total, {
-        mk.DISC_LOSS: float(total.detach()),
-        mk.DISC_BCE: float(bce.detach()),
-        mk.DISC_GRAD_PENALTY: float(gp.detach()),
-        mk.DISC_DEMO_ACC: demo_acc,
-        mk.DISC_AGENT_ACC: agent_acc,
-        mk.DISC_DEMO_LOGIT: float(demo_logits.detach().mean()),
-        mk.DISC_AGENT_LOGIT: float(agent_logits.detach().mean()),
+        metric_keys.DISC_LOSS: float(total.detach()),
+        metric_keys.DISC_BCE: float(bce.detach()),
+        metric_keys.DISC_GRAD_PENALTY: float(gp.detach()),
+        metric_keys.DISC_DEMO_ACC: demo_acc,
+        metric_keys.DISC_AGENT_ACC: agent_acc,
+        metric_keys.DISC_DEMO_LOGIT: float(demo_logits.detach().mean()),
+        metric_keys.DISC_AGENT_LOGIT: float(agent_logits.detach().mean()),
     }

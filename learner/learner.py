@@ -25,7 +25,7 @@ from learner.batch import Batch, amp_observations, build_batch, fragment_logp, o
 from learner.fused import disc_loss, policy_value
 from learner.ppo import bounds_loss, normalize_advantages, ppo_clip_loss, value_loss
 from learner.replay import SampleBuffer
-from physhsi import metric_keys as mk
+from physhsi import metric_keys
 from physhsi.config import Config
 from physhsi.errors import DataError
 from physhsi.fragment import Fragment, ValueBounds
@@ -35,7 +35,7 @@ from physhsi.seeding import derive_seed
 
 DemoSampler = Callable[[int, np.random.Generator], np.ndarray]
 KL_LR_FACTOR = 1.5  # rl_games' adaptive schedule step
-COUNTERS = mk.COUNTERS
+COUNTERS = metric_keys.COUNTERS
 # The core asserts shapes and finiteness only; how large a value may be is the service's admission rule.
 _UNBOUNDED = ValueBounds(
     obs=math.inf, amp_obs=math.inf, action=math.inf, logp=math.inf, reward=math.inf, episode_return=math.inf
@@ -223,12 +223,12 @@ class Learner:
             self.demos.store(self._fetch_demos(self.cfg.amp.demo_batch_size), self.rng)
             perm = torch.from_numpy(self.rng.permutation(batch.size)).to(self.device)
             shuffled = packed[perm]
-            first = len(stats[mk.APPROX_KL])
+            first = len(stats[metric_keys.APPROX_KL])
             for start in range(0, batch.size - mb + 1, mb):  # drop a ragged tail: equal-size steps
                 amp_rows = batch.amp_obs[perm[start : start + min(mb, self.cfg.amp.disc_minibatch_size)]]
                 self._train_minibatch(shuffled[start : start + mb], amp_rows, stats)
             lr = adapt_learning_rate(
-                self.cfg, self.learning_rate, float(np.mean(stats[mk.APPROX_KL][first:]))
+                self.cfg, self.learning_rate, float(np.mean(stats[metric_keys.APPROX_KL][first:]))
             )
             for group in self.optimizer.param_groups:
                 group["lr"] = lr
@@ -263,13 +263,13 @@ class Learner:
         nets["disc"] = self.nets.disc
         for name, module in nets.items():
             norm = nn.utils.clip_grad_norm_(module.parameters(), cfg.ppo.grad_norm)
-            stats[mk.GRAD_NORMS[name]].append(float(norm))
+            stats[metric_keys.GRAD_NORMS[name]].append(float(norm))
         self.optimizer.step()
-        stats[mk.POLICY_LOSS].append(float(pl.loss.detach()))
-        stats[mk.VALUE_LOSS].append(float(vl.detach()))
-        stats[mk.BOUNDS_LOSS].append(float(bl.detach()))
-        stats[mk.CLIP_FRACTION].append(float(pl.clip_fraction))
-        stats[mk.APPROX_KL].append(float(pl.approx_kl))
+        stats[metric_keys.POLICY_LOSS].append(float(pl.loss.detach()))
+        stats[metric_keys.VALUE_LOSS].append(float(vl.detach()))
+        stats[metric_keys.BOUNDS_LOSS].append(float(bl.detach()))
+        stats[metric_keys.CLIP_FRACTION].append(float(pl.clip_fraction))
+        stats[metric_keys.APPROX_KL].append(float(pl.approx_kl))
         for key, value in disc_stats.items():
             stats[key].append(value)
 
@@ -289,29 +289,31 @@ class Learner:
         """
         out = {key: float(np.mean(values)) for key, values in stats.items()}
         reward = mixed_reward(batch.task_rewards, batch.style_rewards, self.cfg.amp)
-        clip = stats[mk.CLIP_FRACTION]
+        clip = stats[metric_keys.CLIP_FRACTION]
         out.update(
             {
-                mk.LEARNING_RATE: self.learning_rate,
-                mk.ACTION_STD: float(torch.exp(self.nets.policy.log_std.detach()).mean()),
-                mk.CLIP_FRACTION_FIRST: clip[0] if clip else 0.0,
-                mk.IS_WEIGHT_MEAN: float(batch.is_weights.mean()),
+                metric_keys.LEARNING_RATE: self.learning_rate,
+                metric_keys.ACTION_STD: float(torch.exp(self.nets.policy.log_std.detach()).mean()),
+                metric_keys.CLIP_FRACTION_FIRST: clip[0] if clip else 0.0,
+                metric_keys.IS_WEIGHT_MEAN: float(batch.is_weights.mean()),
                 # vs the updated version
-                mk.POLICY_LAG: float(np.mean([self.version - 1 - f.policy_version for f in frags])),
-                mk.TASK_REWARD: float(batch.task_rewards.mean()),
-                mk.STYLE_REWARD: float(batch.style_rewards.mean()),
-                mk.REWARD: float(reward.mean()),
-                mk.VALUE_MEAN: float(batch.values.mean()),
-                mk.RETURN_MEAN: float(batch.returns.mean()),
-                mk.ADVANTAGE_STD: float(batch.advantages.std()) if batch.size > 1 else 0.0,
-                mk.BATCH_SAMPLES: float(batch.size),
-                mk.VERSION: float(self.version),
+                metric_keys.POLICY_LAG: float(np.mean([self.version - 1 - f.policy_version for f in frags])),
+                metric_keys.TASK_REWARD: float(batch.task_rewards.mean()),
+                metric_keys.STYLE_REWARD: float(batch.style_rewards.mean()),
+                metric_keys.REWARD: float(reward.mean()),
+                metric_keys.VALUE_MEAN: float(batch.values.mean()),
+                metric_keys.RETURN_MEAN: float(batch.returns.mean()),
+                metric_keys.ADVANTAGE_STD: float(batch.advantages.std()) if batch.size > 1 else 0.0,
+                metric_keys.BATCH_SAMPLES: float(batch.size),
+                metric_keys.VERSION: float(self.version),
             }
         )
         out.update(self._episode_metrics(frags))
         var_returns = float(batch.returns.var()) if batch.size > 1 else 0.0
         if var_returns > 0.0:  # 1 - Var(returns - values) / Var(returns); undefined for constant returns
-            out[mk.EXPLAINED_VARIANCE] = 1.0 - float((batch.returns - batch.values).var()) / var_returns
+            out[metric_keys.EXPLAINED_VARIANCE] = (
+                1.0 - float((batch.returns - batch.values).var()) / var_returns
+            )
         out.update({key: float(value) for key, value in self.counters.items()})
         return out
 
@@ -320,18 +322,18 @@ class Learner:
         out: dict[str, float] = {}
         returns = np.concatenate([f.episode_returns for f in frags])
         if len(returns):
-            out[mk.EPISODE_RETURN] = float(returns.mean())
-            out[mk.EPISODES] = float(len(returns))
+            out[metric_keys.EPISODE_RETURN] = float(returns.mean())
+            out[metric_keys.EPISODES] = float(len(returns))
         successes = np.concatenate([f.episode_successes for f in frags])
         if len(successes):
-            out[mk.SUCCESS_RATE] = float(successes.mean())
+            out[metric_keys.SUCCESS_RATE] = float(successes.mean())
         lengths = np.concatenate([f.episode_lengths for f in frags])  # [E] control steps
         if len(lengths):
-            out[mk.EPISODE_LENGTH] = float(lengths.mean())
-            out[mk.EPISODE_LENGTH_S] = out[mk.EPISODE_LENGTH] / self.cfg.env.control_hz
+            out[metric_keys.EPISODE_LENGTH] = float(lengths.mean())
+            out[metric_keys.EPISODE_LENGTH_S] = out[metric_keys.EPISODE_LENGTH] / self.cfg.env.control_hz
         falls = np.concatenate([f.episode_falls for f in frags])  # [E] 1 = ended by termination
         if len(falls):
-            out[mk.FALL_RATE] = float(falls.mean())
+            out[metric_keys.FALL_RATE] = float(falls.mean())
         return out
 
     # ------------------------------------------------------------------ state

@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from physhsi import kernels as K
+from physhsi import kernels
 from physhsi.errors import DataError
 
 ROOT_HEIGHT = slice(0, 1)
@@ -76,7 +76,7 @@ def joint_rotation_features(dof_pos: np.ndarray) -> np.ndarray:
     joint the tan-norm of Rx @ Ry @ Rz of its three angles (6), per hinge the angle (1), in JOINTS order."""
     d = np.asarray(dof_pos, dtype=np.float64)
     out = np.empty((d.shape[0], 52))
-    K.joint_features(out, d)
+    kernels.joint_features(out, d)
     return out
 
 
@@ -84,7 +84,7 @@ def to_heading_frame(root_pos: np.ndarray, root_quat: np.ndarray, points: np.nda
     """Returns world points [N, K, 3] expressed relative to the root in its heading frame [N, K, 3] (m)."""
     pts = np.asarray(points, dtype=np.float64)
     out = np.empty((pts.shape[0], 3 * pts.shape[1]))
-    K.heading_points(out, 0, np.asarray(root_pos, np.float64), np.asarray(root_quat, np.float64), pts)
+    kernels.heading_points(out, 0, np.asarray(root_pos, np.float64), np.asarray(root_quat, np.float64), pts)
     return out.reshape(pts.shape)
 
 
@@ -93,7 +93,7 @@ def box_corners(center: np.ndarray, quat: np.ndarray, lo: np.ndarray, hi: np.nda
     corner k takes hi[d] where bit d of k is set."""
     c, q, lo, hi = (np.asarray(a, dtype=np.float64) for a in (center, quat, lo, hi))
     out = np.empty((c.shape[0], 8, 3))
-    K.box_corners(out, c, q, lo, hi)
+    kernels.box_corners(out, c, q, lo, hi)
     return out
 
 
@@ -136,7 +136,7 @@ def state_features(
         _batch("obj_quat", obj_quat, (4,), n),
     ]
     out = np.empty((n, STATE_DIM), dtype=np.float32)
-    K.state_features(out, *arrays)
+    kernels.state_features(out, *arrays)
     return out
 
 
@@ -163,8 +163,8 @@ def sit_goal(
     (written into `out` [N, 27] when given)."""
     rp, rq = np.asarray(root_pos, np.float64), np.asarray(root_quat, np.float64)
     out = _goal_out(len(rp), GOAL_DIMS["sit"], out)
-    K.heading_points(out, SIT_TARGET.start, rp, rq, np.asarray(target, np.float64)[:, None])
-    K.heading_points(out, SIT_CORNERS.start, rp, rq, np.asarray(corners, np.float64))
+    kernels.heading_points(out, SIT_TARGET.start, rp, rq, np.asarray(target, np.float64)[:, None])
+    kernels.heading_points(out, SIT_CORNERS.start, rp, rq, np.asarray(corners, np.float64))
     return out
 
 
@@ -180,9 +180,9 @@ def lie_goal(
     (written into `out` [N, 30] when given)."""
     rp, rq = np.asarray(root_pos, np.float64), np.asarray(root_quat, np.float64)
     out = _goal_out(len(rp), GOAL_DIMS["lie"], out)
-    K.heading_points(out, LIE_HIP_TARGET.start, rp, rq, np.asarray(hip, np.float64)[:, None])
-    K.heading_points(out, LIE_HEAD_TARGET.start, rp, rq, np.asarray(head, np.float64)[:, None])
-    K.heading_points(out, LIE_CORNERS.start, rp, rq, np.asarray(corners, np.float64))
+    kernels.heading_points(out, LIE_HIP_TARGET.start, rp, rq, np.asarray(hip, np.float64)[:, None])
+    kernels.heading_points(out, LIE_HEAD_TARGET.start, rp, rq, np.asarray(head, np.float64)[:, None])
+    kernels.heading_points(out, LIE_CORNERS.start, rp, rq, np.asarray(corners, np.float64))
     return out
 
 
@@ -199,8 +199,8 @@ def carry_goal(
     written into `out` [N, 33] when given)."""
     rp, rq = np.asarray(root_pos, np.float64), np.asarray(root_quat, np.float64)
     out = _goal_out(len(rp), GOAL_DIMS["carry"], out)
-    K.heading_points(out, CARRY_TARGET.start, rp, rq, np.asarray(target, np.float64)[:, None])
-    K.heading_points(out, CARRY_CORNERS.start, rp, rq, np.asarray(corners, np.float64))
-    K.heading_vectors(out, CARRY_BOX_LINVEL.start, rq, np.asarray(box_linvel, np.float64))
-    K.heading_vectors(out, CARRY_BOX_ANGVEL.start, rq, np.asarray(box_angvel, np.float64))
+    kernels.heading_points(out, CARRY_TARGET.start, rp, rq, np.asarray(target, np.float64)[:, None])
+    kernels.heading_points(out, CARRY_CORNERS.start, rp, rq, np.asarray(corners, np.float64))
+    kernels.heading_vectors(out, CARRY_BOX_LINVEL.start, rq, np.asarray(box_linvel, np.float64))
+    kernels.heading_vectors(out, CARRY_BOX_ANGVEL.start, rq, np.asarray(box_angvel, np.float64))
     return out

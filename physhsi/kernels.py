@@ -17,17 +17,21 @@ from typing import Any
 import numba
 import numpy as np
 
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 
 jit: Any = numba.njit(cache=True, nogil=True, error_model="numpy")
 
 _EPS = 1e-9  # as physhsi.geometry: (cos, sin) = (1, 0) for a vertical x axis
-_SPHERE_DOFS = np.array([C.JOINTS[j].dofs.start for j in C.SPHERE_JOINTS], np.int64)  # [8] first DoF
-_HINGE_DOFS = np.array([C.JOINTS[j].dofs.start for j in C.HINGE_JOINTS], np.int64)  # [4]
-_JOINT_COLS = np.cumsum([0] + [6 if j.kind == "sphere" else 1 for j in C.JOINTS])[:-1]
-_SPHERE_COLS = np.array(_JOINT_COLS[list(C.SPHERE_JOINTS)], np.int64)  # [8] first column in the 52-D block
-_HINGE_COLS = np.array(_JOINT_COLS[list(C.HINGE_JOINTS)], np.int64)  # [4]
-_KEY_IDS = np.array(C.KEY_BODY_IDS, np.int64)  # [4] rows of RawBatch.body_pos
+_SPHERE_DOFS = np.array(
+    [constants.JOINTS[j].dofs.start for j in constants.SPHERE_JOINTS], np.int64
+)  # [8] first DoF
+_HINGE_DOFS = np.array([constants.JOINTS[j].dofs.start for j in constants.HINGE_JOINTS], np.int64)  # [4]
+_JOINT_COLS = np.cumsum([0] + [6 if j.kind == "sphere" else 1 for j in constants.JOINTS])[:-1]
+_SPHERE_COLS = np.array(
+    _JOINT_COLS[list(constants.SPHERE_JOINTS)], np.int64
+)  # [8] first column in the 52-D block
+_HINGE_COLS = np.array(_JOINT_COLS[list(constants.HINGE_JOINTS)], np.int64)  # [4]
+_KEY_IDS = np.array(constants.KEY_BODY_IDS, np.int64)  # [4] rows of RawBatch.body_pos
 
 
 @jit

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from physhsi import features as F
+from physhsi import features
 from physhsi.config import Config
 from physhsi.envs.scene_model import SceneTemplate
 from physhsi.envs.tasks import TaskSpec
@@ -60,7 +60,7 @@ class ViewerSession:
         self.task, self.cfg, self.templates, self.seed = task, cfg, templates, seed
         self.deterministic = deterministic
         self.policy = InferencePolicy.from_state(state)
-        obs_dim = F.STATE_DIM + task.goal_dim
+        obs_dim = features.STATE_DIM + task.goal_dim
         if self.policy.obs_dim != obs_dim:  # e.g. a sit checkpoint with --task lie: say so up front
             raise DataError(
                 f"checkpoint policy expects {self.policy.obs_dim}-D observations but task {task.name!r} "

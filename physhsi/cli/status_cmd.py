@@ -11,7 +11,7 @@ import urllib.error
 import urllib.request
 from typing import Any
 
-from physhsi import metric_keys as mk
+from physhsi import metric_keys
 from physhsi.errors import ConfigError
 
 HELP = "show the learner's status (weights, throughput, training metrics, per-actor table)"
@@ -80,7 +80,7 @@ def _training_lines(doc: dict[str, Any]) -> list[str]:
         f"task reward {_fmt(rewards.get('task_mean'))}  style reward {_fmt(rewards.get('style_mean'))}  "
         f"disc acc demo {_fmt(disc.get('demo_accuracy'))} agent {_fmt(disc.get('agent_accuracy'))}  "
         f"disc logit demo {_fmt(disc.get('demo_logit'))} agent {_fmt(disc.get('agent_logit'))}",
-        "ppo " + "  ".join(f"{k}={_fmt(ppo.get(k))}" for k in mk.PPO_KEYS),
+        "ppo " + "  ".join(f"{k}={_fmt(ppo.get(k))}" for k in metric_keys.PPO_KEYS),
     ]
 
 

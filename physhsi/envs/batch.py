@@ -12,10 +12,9 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from physhsi import features as F
+from physhsi import features, kernels
 from physhsi import geometry as geo
-from physhsi import kernels as K
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 
 
 @dataclass
@@ -37,9 +36,9 @@ class RawBatch:
     def zeros(m: int) -> RawBatch:
         """Returns a batch of `m` all-zero rows (identity quaternions)."""
         b = RawBatch(
-            qpos=np.zeros((m, C.HUMANOID_NQ)),
-            qvel=np.zeros((m, C.HUMANOID_NV)),
-            body_pos=np.zeros((m, C.NUM_BODIES, 3)),
+            qpos=np.zeros((m, constants.HUMANOID_NQ)),
+            qvel=np.zeros((m, constants.HUMANOID_NV)),
+            body_pos=np.zeros((m, constants.NUM_BODIES, 3)),
             obj_pos=np.zeros((m, 3)),
             obj_quat=geo.quat_identity((m,)),
             obj_qvel=np.zeros((m, 6)),
@@ -74,36 +73,36 @@ class RawBatch:
     def root_angvel_world(self) -> np.ndarray:
         """Returns root angular velocities [M, 3] in the world frame (rad/s)."""
         out = np.empty((len(self.qpos), 3))
-        K.rotate_rows(out, self.root_quat, self.qvel[:, 3:6])
+        kernels.rotate_rows(out, self.root_quat, self.qvel[:, 3:6])
         return out
 
     def obj_velocities_world(self) -> tuple[np.ndarray, np.ndarray]:
         """Returns the object's (linear [M,3] m/s, angular [M,3] rad/s) world velocities."""
         ang = np.empty((len(self.obj_quat), 3))
-        K.rotate_rows(ang, self.obj_quat, self.obj_qvel[:, 3:6])
+        kernels.rotate_rows(ang, self.obj_quat, self.obj_qvel[:, 3:6])
         return self.obj_qvel[:, 0:3], ang
 
     def corners(self) -> np.ndarray:
         """Returns the world corners [M, 8, 3] of the object's bounding box."""
         out = np.empty((len(self.obj_pos), 8, 3))
-        K.box_corners(out, self.obj_pos, self.obj_quat, self.bbox_lo, self.bbox_hi)
+        kernels.box_corners(out, self.obj_pos, self.obj_quat, self.bbox_lo, self.bbox_hi)
         return out
 
     def box_center(self) -> np.ndarray:
         """Returns the world centre [M, 3] of the object's bounding box."""
         out = np.empty((len(self.obj_pos), 3))
-        K.box_center(out, self.obj_pos, self.obj_quat, self.bbox_lo, self.bbox_hi)
+        kernels.box_center(out, self.obj_pos, self.obj_quat, self.bbox_lo, self.bbox_hi)
         return out
 
     def state(self) -> np.ndarray:
         """Returns the 114-D state features float32 [M, 114] (physhsi.features)."""
-        out = np.empty((len(self.qpos), F.STATE_DIM), np.float32)
+        out = np.empty((len(self.qpos), features.STATE_DIM), np.float32)
         self.state_into(out)
         return out
 
     def state_into(self, out: np.ndarray) -> None:
         """Writes the 114-D state features of every row into out[:, :114] (out [M, >=114], float32)."""
-        K.raw_state(out, self.qpos, self.qvel, self.body_pos, self.obj_pos, self.obj_quat)
+        kernels.raw_state(out, self.qpos, self.qvel, self.body_pos, self.obj_pos, self.obj_quat)
 
 
 _FIELDS = tuple(f.name for f in fields(RawBatch))

@@ -16,7 +16,7 @@ import numpy as np
 from numba.typed import List
 
 from physhsi.envs.batch import RawBatch
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 from physhsi.kernels import jit
 
 ArrayList = Any  # a numba.typed.List of numpy views, one per env
@@ -91,8 +91,8 @@ class MjDataViews:
         self.obj_dof = np.full(num_envs, -1, np.int64)
         self.nonfinite = np.zeros(num_envs, bool)  # set by `gather`: a non-finite qpos entry
         self._all = np.arange(num_envs, dtype=np.int64)
-        self._offset = np.asarray(C.ACTION_OFFSET, np.float64)
-        self._scale = np.asarray(C.ACTION_SCALE, np.float64)
+        self._offset = np.asarray(constants.ACTION_OFFSET, np.float64)
+        self._scale = np.asarray(constants.ACTION_SCALE, np.float64)
 
     def set(self, i: int, data: mujoco.MjData, object_body: int, object_dof: int) -> None:
         """Points env `i` at `data` (its active slot); object_dof = -1 for a static object."""
@@ -131,8 +131,10 @@ class MjDataViews:
         """Writes PD targets offset + scale * clip(actions, -1, 1) (rad) of actions [M, 28] into every env's
         ctrl; raises ValueError naming the env indices with a NaN or Inf action (then nothing is written)."""
         a = actions if isinstance(actions, np.ndarray) else np.asarray(actions)
-        if a.shape != (self.num_envs, C.NUM_DOFS):
-            raise ValueError(f"action: expected shape [{self.num_envs}, {C.NUM_DOFS}], got {list(a.shape)}")
+        if a.shape != (self.num_envs, constants.NUM_DOFS):
+            raise ValueError(
+                f"action: expected shape [{self.num_envs}, {constants.NUM_DOFS}], got {list(a.shape)}"
+            )
         if a.dtype != np.float32 and a.dtype != np.float64:
             a = a.astype(np.float64)
         if _put_ctrl(self._ctrl, a, self._offset, self._scale) >= 0:

@@ -18,13 +18,13 @@ import numpy as np
 
 from physhsi import geometry as geo
 from physhsi.config import Config
-from physhsi.envs import perturb as P
 from physhsi.envs.batch import RawBatch
+from physhsi.envs.perturb import PerturbConfig, draw_schedule, launch_projectile, park_projectiles
 from physhsi.envs.scaling import ObjectScaler
 from physhsi.envs.scene_model import SceneTemplate, object_bbox
 from physhsi.envs.tasks import TaskSpec, episode_steps
 from physhsi.errors import DataError
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 from physhsi.scene.objects import HIP_ABOVE_SURFACE
 
 CLEARANCE = 0.6  # m, minimum horizontal gap between the root and the object's bounding circle at reset
@@ -100,11 +100,11 @@ class EnvCore:
         templates: Sequence[SceneTemplate],
         cfg: Config,
         seed: int,
-        perturb: P.PerturbConfig | None = None,
+        perturb: PerturbConfig | None = None,
         reset_state_sampler: ResetStateSampler | None = None,
     ) -> None:
         self.task, self.templates, self.cfg = task, list(templates), cfg
-        self.perturb_cfg = perturb or P.PerturbConfig()
+        self.perturb_cfg = perturb or PerturbConfig()
         self.sampler = reset_state_sampler
         self.rng = np.random.default_rng(seed)
         self.substeps = cfg.substeps
@@ -115,7 +115,7 @@ class EnvCore:
         self.targets_world = np.zeros((2, 3))
         self.bbox = (np.zeros(3), np.zeros(3))
         self.amp_history: np.ndarray | None = None
-        self.schedule = P.draw_schedule(self.perturb_cfg, self.max_steps, self.rng)
+        self.schedule = draw_schedule(self.perturb_cfg, self.max_steps, self.rng)
         self.rejected_starts = 0  # reference starts that penetrated the object even when lifted
         self.ref_frame = -1  # library frame the episode started from (-1 = default start)
 
@@ -189,25 +189,25 @@ class EnvCore:
             self._place_box_target()
         self._update_targets()
         if slot.template.num_projectiles:
-            P.park_projectiles(slot.model, slot.data, slot.template.layout)
-        self.schedule = P.draw_schedule(self.perturb_cfg, self.max_steps, rng)
+            park_projectiles(slot.model, slot.data, slot.template.layout)
+        self.schedule = draw_schedule(self.perturb_cfg, self.max_steps, rng)
         mujoco.mj_forward(slot.model, slot.data)
 
     def _set_character(self, ref: ReferenceState | None) -> None:
         d = self.data
         if ref is None:
             yaw = self.rng.uniform(-np.pi, np.pi)
-            d.qpos[0:3] = [0.0, 0.0, C.ROOT_HEIGHT]
+            d.qpos[0:3] = [0.0, 0.0, constants.ROOT_HEIGHT]
             d.qpos[3:7] = geo.yaw_quat(np.array(yaw))
-            d.qpos[C.DOF_QPOS] = 0.0
-            d.qvel[: C.HUMANOID_NV] = 0.0
+            d.qpos[constants.DOF_QPOS] = 0.0
+            d.qvel[: constants.HUMANOID_NV] = 0.0
             return
         q = geo.quat_normalize(np.asarray(ref.root_quat, float))
         d.qpos[0:3], d.qpos[3:7] = ref.root_pos, q
-        d.qpos[C.DOF_QPOS] = ref.dof_pos
+        d.qpos[constants.DOF_QPOS] = ref.dof_pos
         d.qvel[0:3] = ref.root_linvel
         d.qvel[3:6] = geo.quat_rotate_inv(q, np.asarray(ref.root_angvel, float))  # free joint: local frame
-        d.qvel[C.DOF_QVEL] = ref.dof_vel
+        d.qvel[constants.DOF_QVEL] = ref.dof_vel
 
     def _reseat(self, ref: ReferenceState) -> bool:
         """Places the env's object under the clip's contact anchor and lifts the character onto its real
@@ -237,7 +237,7 @@ class EnvCore:
             return 0.0
         con = d.contact
         b1, b2 = m.geom_bodyid[con.geom1], m.geom_bodyid[con.geom2]
-        human1, human2 = (b1 >= 1) & (b1 <= C.NUM_BODIES), (b2 >= 1) & (b2 <= C.NUM_BODIES)
+        human1, human2 = (b1 >= 1) & (b1 <= constants.NUM_BODIES), (b2 >= 1) & (b2 <= constants.NUM_BODIES)
         pair = (human1 & (b2 == obj)) | (human2 & (b1 == obj))
         return float(max(0.0, -con.dist[pair].min())) if pair.any() else 0.0
 
@@ -295,7 +295,7 @@ class EnvCore:
         sch, slot = self.schedule, self.slot
         assert slot is not None
         while sch.next_launch < len(sch.launch_steps) and sch.launch_steps[sch.next_launch] <= elapsed:
-            P.launch_projectile(
+            launch_projectile(
                 slot.model, slot.data, slot.template.layout, sch.next_launch, self.perturb_cfg, self.rng
             )
             sch.next_launch += 1

@@ -20,7 +20,7 @@ from physhsi.envs.perturb import PerturbConfig
 from physhsi.envs.render import EnvRenderer
 from physhsi.envs.tasks import TaskSpec
 from physhsi.envs.vec_env import VecEnv
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 
 
 class HSIEnv(gym.Env):
@@ -55,7 +55,7 @@ class HSIEnv(gym.Env):
             auto_reset=False,
         )
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.vec.obs_dim,), np.float32)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (C.NUM_DOFS,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (constants.NUM_DOFS,), np.float32)
         self._renderer = EnvRenderer(width, height)
         self._started = False
 
@@ -81,8 +81,8 @@ class HSIEnv(gym.Env):
         if not self._started:
             raise RuntimeError("HSIEnv.step() called before reset()")
         a = np.asarray(action, dtype=np.float64)
-        if a.shape != (C.NUM_DOFS,):
-            raise ValueError(f"action: expected shape [{C.NUM_DOFS}], got {list(a.shape)}")
+        if a.shape != (constants.NUM_DOFS,):
+            raise ValueError(f"action: expected shape [{constants.NUM_DOFS}], got {list(a.shape)}")
         r = self.vec.step(a[None])
         terminated, truncated = bool(r.terminated[0]), bool(r.truncated[0])
         info: dict[str, Any] = {

@@ -20,7 +20,7 @@ import numpy as np
 from physhsi.config import Config
 from physhsi.envs.motion_hooks import reference_state, task_motion_library
 from physhsi.errors import DataError
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 
 MAX_TRIES = 200  # reference starts tried per rollout before the dataset is called unusable
 
@@ -28,7 +28,7 @@ MAX_TRIES = 200  # reference starts tried per rollout before the dataset is call
 def pose_action(dof_pos: np.ndarray) -> np.ndarray:
     """Returns the normalized action [.., 28] whose PD targets are the joint angles `dof_pos` [.., 28] (rad),
     clipped to the action range [-1, 1]."""
-    return np.clip((dof_pos - C.ACTION_OFFSET) / C.ACTION_SCALE, -1.0, 1.0).astype(np.float32)
+    return np.clip((dof_pos - constants.ACTION_OFFSET) / constants.ACTION_SCALE, -1.0, 1.0).astype(np.float32)
 
 
 def _labelled_start(venv: Any, i: int, library: Any, rng: np.random.Generator, cfg: Config) -> int:

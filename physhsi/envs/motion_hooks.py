@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from physhsi import features as F
+from physhsi import features
 from physhsi import geometry as geo
 from physhsi.config import Config
 from physhsi.envs.core import ReferenceState, ResetStateSampler
@@ -48,7 +48,7 @@ def clip_anchor(clip: Any, name: str, obj_pos: np.ndarray, obj_quat: np.ndarray)
 def observation_dims(cfg: Config) -> tuple[int, int]:
     """Returns (policy obs dim = 114 + goal dim, discriminator obs dim = amp_history * 114) of cfg's task."""
     task = get_task(cfg.task.name)
-    return F.STATE_DIM + task.goal_dim, max(1, cfg.env.amp_history) * F.STATE_DIM
+    return features.STATE_DIM + task.goal_dim, max(1, cfg.env.amp_history) * features.STATE_DIM
 
 
 @lru_cache(maxsize=8)

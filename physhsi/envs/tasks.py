@@ -14,33 +14,32 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from physhsi import features as F
+from physhsi import features
 from physhsi.config import Config
-from physhsi.envs import rewards as R
-from physhsi.envs import step_kernel as SK
+from physhsi.envs import rewards, step_kernel
 from physhsi.envs.batch import RawBatch
 from physhsi.envs.step_kernel import LIE_SUCCESS, MAX_SPEED
 from physhsi.errors import ConfigError
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 
 BOX_KICK_SPEED = 1.0  # m/s, horizontal box speed that counts as kicked while the box is low
 
 
 def _sit_goal(b: RawBatch, out: np.ndarray | None = None) -> np.ndarray:
-    return F.sit_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.corners(), out)
+    return features.sit_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.corners(), out)
 
 
 def _lie_goal(b: RawBatch, out: np.ndarray | None = None) -> np.ndarray:
-    return F.lie_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.targets[:, 1], b.corners(), out)
+    return features.lie_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.targets[:, 1], b.corners(), out)
 
 
 def _carry_goal(b: RawBatch, out: np.ndarray | None = None) -> np.ndarray:
     lin, ang = b.obj_velocities_world()
-    return F.carry_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.corners(), lin, ang, out)
+    return features.carry_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.corners(), lin, ang, out)
 
 
 def _sit_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarray:
-    return R.sit_reward(
+    return rewards.sit_reward(
         root_pos=b.root_pos,
         prev_root_pos=prev.root_pos,
         root_quat=b.root_quat,
@@ -53,11 +52,11 @@ def _sit_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarr
 
 
 def _lie_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarray:
-    return R.lie_reward(
+    return rewards.lie_reward(
         root_pos=b.root_pos,
         prev_root_pos=prev.root_pos,
         root_quat=b.root_quat,
-        head_pos=b.body_pos[:, C.HEAD_ID],
+        head_pos=b.body_pos[:, constants.HEAD_ID],
         obj_pos=b.obj_pos,
         hip_target=b.targets[:, 0],
         head_target=b.targets[:, 1],
@@ -68,10 +67,10 @@ def _lie_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarr
 
 
 def _carry_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarray:
-    return R.carry_reward(
+    return rewards.carry_reward(
         root_pos=b.root_pos,
         prev_root_pos=prev.root_pos,
-        hand_pos=b.body_pos[:, list(C.HAND_IDS)],
+        hand_pos=b.body_pos[:, list(constants.HAND_IDS)],
         box_pos=b.box_center(),
         prev_box_pos=prev.box_center(),
         box_rest_z=0.5 * (b.bbox_hi[:, 2] - b.bbox_lo[:, 2]),
@@ -82,26 +81,28 @@ def _carry_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.nda
 
 
 def _sit_success(b: RawBatch, cfg: Config) -> np.ndarray:
-    return R.sit_success(b.root_pos, b.targets[:, 0], cfg.task.success_threshold)
+    return rewards.sit_success(b.root_pos, b.targets[:, 0], cfg.task.success_threshold)
 
 
 def _lie_success(b: RawBatch, cfg: Config) -> np.ndarray:
-    return R.lie_success(b.root_pos, b.body_pos[:, C.HEAD_ID], b.targets[:, 0], b.targets[:, 1], LIE_SUCCESS)
+    return rewards.lie_success(
+        b.root_pos, b.body_pos[:, constants.HEAD_ID], b.targets[:, 0], b.targets[:, 1], LIE_SUCCESS
+    )
 
 
 def _carry_success(b: RawBatch, cfg: Config) -> np.ndarray:
-    return R.carry_success(b.box_center(), b.targets[:, 0], cfg.task.success_threshold)
+    return rewards.carry_success(b.box_center(), b.targets[:, 0], cfg.task.success_threshold)
 
 
 def fallen(b: RawBatch, cfg: Config) -> np.ndarray:
     """Returns bool [M]: a body other than feet and hands is below the termination height (after step 1)."""
-    return SK.fallen(b.body_pos, cfg.env.termination_height, b.elapsed)
+    return step_kernel.fallen(b.body_pos, cfg.env.termination_height, b.elapsed)
 
 
 def exploded(b: RawBatch) -> np.ndarray:
     """Returns bool [M]: a humanoid velocity beyond MAX_SPEED, a numerical blow-up that MuJoCo's own
     instability reset (at 1e10) did not catch; such an episode ends as a failure."""
-    return SK.exploded(b.qvel, MAX_SPEED)  # NaN counts as exploded
+    return step_kernel.exploded(b.qvel, MAX_SPEED)  # NaN counts as exploded
 
 
 def box_low(b: RawBatch, cfg: Config) -> np.ndarray:
@@ -114,7 +115,7 @@ def box_failure(b: RawBatch, cfg: Config, lifted_ever: np.ndarray) -> np.ndarray
     (dropped), or low and sliding faster than 1 m/s (kicked). A box resting on the floor before pick-up
     is not a failure; neither is putting it down within 0.5 m (horizontal) of the target."""
     center = b.box_center()
-    far = np.linalg.norm((b.targets[:, 0] - center)[:, :2], axis=1) > R.CARRY_NEAR
+    far = np.linalg.norm((b.targets[:, 0] - center)[:, :2], axis=1) > rewards.CARRY_NEAR
     kicked = np.linalg.norm(b.obj_qvel[:, 0:2], axis=1) > BOX_KICK_SPEED
     return box_low(b, cfg) & far & (lifted_ever | kicked) & (b.elapsed > 1)
 
@@ -133,7 +134,7 @@ class TaskSpec:
     free_object: bool = False
     vary_mass: bool = False  # carry_weights: fixed box size, mass uniform in cfg.task.box_mass_range
     num_targets: int = 1
-    kind: int = SK.SIT  # which goal / reward / success the vector env's compiled step computes
+    kind: int = step_kernel.SIT  # which goal / reward / success the vector env's compiled step computes
 
     @property
     def carries(self) -> bool:
@@ -142,40 +143,40 @@ class TaskSpec:
 
 
 TASKS: dict[str, TaskSpec] = {
-    "sit": TaskSpec("sit", "sit", 10.0, F.GOAL_DIMS["sit"], _sit_goal, _sit_reward, _sit_success),
+    "sit": TaskSpec("sit", "sit", 10.0, features.GOAL_DIMS["sit"], _sit_goal, _sit_reward, _sit_success),
     "lie": TaskSpec(
         "lie",
         "lie",
         10.0,
-        F.GOAL_DIMS["lie"],
+        features.GOAL_DIMS["lie"],
         _lie_goal,
         _lie_reward,
         _lie_success,
         num_targets=2,
-        kind=SK.LIE,
+        kind=step_kernel.LIE,
     ),
     "carry": TaskSpec(
         "carry",
         "carry",
         15.0,
-        F.GOAL_DIMS["carry"],
+        features.GOAL_DIMS["carry"],
         _carry_goal,
         _carry_reward,
         _carry_success,
         free_object=True,
-        kind=SK.CARRY,
+        kind=step_kernel.CARRY,
     ),
     "carry_weights": TaskSpec(
         "carry_weights",
         "carry",
         15.0,
-        F.GOAL_DIMS["carry_weights"],
+        features.GOAL_DIMS["carry_weights"],
         _carry_goal,
         _carry_reward,
         _carry_success,
         free_object=True,
         vary_mass=True,
-        kind=SK.CARRY,
+        kind=step_kernel.CARRY,
     ),
 }
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from physhsi import features as F
+from physhsi.features import DOF_VEL, JOINT_ROT, KEY_POS, ROOT_HEIGHT, ROOT_LINVEL, ROOT_ROT
 
 
 def tracking_reward(agent: np.ndarray, ref: np.ndarray) -> np.ndarray:
@@ -32,11 +32,11 @@ def tracking_reward(agent: np.ndarray, ref: np.ndarray) -> np.ndarray:
     def sq(s: slice) -> np.ndarray:
         return np.sum((a[:, s] - r[:, s]) ** 2, axis=1)
 
-    pose = np.exp(-1.0 * sq(F.JOINT_ROT))
-    vel = np.exp(-0.1 * sq(F.DOF_VEL))
-    key = np.exp(-40.0 * sq(F.KEY_POS))
-    root = np.exp(-20.0 * sq(F.ROOT_HEIGHT) - 2.0 * sq(F.ROOT_ROT))
-    root_vel = np.exp(-2.0 * sq(F.ROOT_LINVEL))
+    pose = np.exp(-1.0 * sq(JOINT_ROT))
+    vel = np.exp(-0.1 * sq(DOF_VEL))
+    key = np.exp(-40.0 * sq(KEY_POS))
+    root = np.exp(-20.0 * sq(ROOT_HEIGHT) - 2.0 * sq(ROOT_ROT))
+    root_vel = np.exp(-2.0 * sq(ROOT_LINVEL))
     return 0.5 * pose + 0.05 * vel + 0.2 * key + 0.15 * root + 0.1 * root_vel
 
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass, fields
 import mujoco
 import numpy as np
 
-from physhsi import features as F
+from physhsi import features
 from physhsi.config import Config
 from physhsi.envs import objects, tasks
 from physhsi.envs.batch import RawBatch
@@ -111,11 +111,11 @@ class VecEnv:
             for i in range(num_envs)
         ]
         self.history_len = max(1, cfg.env.amp_history)
-        self.obs_dim = F.STATE_DIM + task.goal_dim
-        self.amp_dim = self.history_len * F.STATE_DIM
+        self.obs_dim = features.STATE_DIM + task.goal_dim
+        self.amp_dim = self.history_len * features.STATE_DIM
         self.raw = RawBatch.zeros(num_envs)
         self.prev = RawBatch.zeros(num_envs)
-        self.history = np.zeros((num_envs, self.history_len, F.STATE_DIM), np.float32)
+        self.history = np.zeros((num_envs, self.history_len, features.STATE_DIM), np.float32)
         self.obs = np.zeros((num_envs, self.obs_dim), np.float32)
         threads = min(cfg.env.physics_threads, num_envs)
         # Physics of M envs on a thread pool (MuJoCo releases the GIL); 1 = the calling thread only.
@@ -158,7 +158,7 @@ class VecEnv:
         self._views.gather(self.raw, idx)
         obs = self._observe(_take(self.raw, idx))
         self.obs[idx] = obs
-        state = obs[:, : F.STATE_DIM]
+        state = obs[:, : features.STATE_DIM]
         for k, i in enumerate(idx):
             self.history[i] = state[k]
             ref = self.cores[i].amp_history
@@ -188,8 +188,8 @@ class VecEnv:
         """Returns observations [n, Do] float32 = [state ‖ goal] of the rows of `b`, clipped to +-FEATURE_LIMIT."""
         obs = np.empty((len(b.qpos), self.obs_dim), np.float32)
         b.state_into(obs)
-        self.task.goal(b, obs[:, F.STATE_DIM :])
-        return np.clip(obs, -F.FEATURE_LIMIT, F.FEATURE_LIMIT, out=obs)
+        self.task.goal(b, obs[:, features.STATE_DIM :])
+        return np.clip(obs, -features.FEATURE_LIMIT, features.FEATURE_LIMIT, out=obs)
 
     def _evaluate(self, b: RawBatch, prev: RawBatch) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Returns (obs [M, Do] float32 clipped, task reward [M] float32, success [M], failed [M]: fallen or
@@ -201,7 +201,7 @@ class VecEnv:
             self.task.kind, b.qpos, b.qvel, b.body_pos, b.obj_pos, b.obj_quat, b.obj_qvel, b.targets,
             b.bbox_lo, b.bbox_hi, b.elapsed, prev.qpos, prev.obj_pos, prev.obj_quat,
             self.dt, cfg.task.target_speed, cfg.task.progress_weight, cfg.task.success_threshold,
-            cfg.env.termination_height, F.FEATURE_LIMIT, obs, reward, success, failed,
+            cfg.env.termination_height, features.FEATURE_LIMIT, obs, reward, success, failed,
         )  # fmt: skip
         return obs, reward, success, failed
 
@@ -239,7 +239,7 @@ class VecEnv:
         self._advance(actions)
         raw, cfg = self.raw, self.cfg
         obs, reward, success, terminated = self._evaluate(raw, self.prev)
-        state = obs[:, : F.STATE_DIM]
+        state = obs[:, : features.STATE_DIM]
         if self.tracking is not None:
             reward += self.tracking.bonus(cfg.task.tracking_weight, state, self.ref_frame, raw.elapsed)
         terminated |= self.diverged

@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from physhsi.config import Config
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 
 
 def warm_up() -> float:
@@ -27,7 +27,7 @@ def warm_up() -> float:
         env = make_vec_env(task, cfg, num_envs=2, seed=0)
         env.reset()
         for dtype in (np.float32, np.float64):
-            env.step(np.tile(C.standing_action(), (2, 1)).astype(dtype))
+            env.step(np.tile(constants.standing_action(), (2, 1)).astype(dtype))
     return time.perf_counter() - t0
 
 

@@ -11,23 +11,27 @@ from typing import Any
 
 import numpy as np
 
-from physhsi import metric_keys as mk
+from physhsi import metric_keys
 from physhsi.errors import DataError
 from physhsi.run.metrics_log import read_metrics
 
 # (title, metrics.csv columns, y label), drawn row-major on a grid of PANEL_COLUMNS columns.
 PANELS: tuple[tuple[str, tuple[str, ...], str], ...] = (
-    ("rewards (mean per step)", (mk.TASK_REWARD, mk.STYLE_REWARD), ""),
-    ("discriminator accuracy", (mk.DISC_DEMO_ACC, mk.DISC_AGENT_ACC), ""),
-    ("discriminator mean logit", (mk.DISC_DEMO_LOGIT, mk.DISC_AGENT_LOGIT), "logit"),
-    ("throughput", (mk.SAMPLES_PER_S,), "samples/s"),
-    ("episode outcomes", (mk.SUCCESS_RATE, mk.FALL_RATE, mk.EVAL_SUCCESS), "fraction of episodes"),
-    ("episode length", (mk.EPISODE_LENGTH,), "control steps"),
-    ("episode length (s)", (mk.EPISODE_LENGTH_S,), "s"),
-    ("PPO step", (mk.APPROX_KL, mk.CLIP_FRACTION), ""),
-    ("value function", (mk.EXPLAINED_VARIANCE,), "explained variance"),
-    ("learning rate", (mk.LEARNING_RATE,), ""),
-    ("action std", (mk.ACTION_STD,), "normalized action units"),
+    ("rewards (mean per step)", (metric_keys.TASK_REWARD, metric_keys.STYLE_REWARD), ""),
+    ("discriminator accuracy", (metric_keys.DISC_DEMO_ACC, metric_keys.DISC_AGENT_ACC), ""),
+    ("discriminator mean logit", (metric_keys.DISC_DEMO_LOGIT, metric_keys.DISC_AGENT_LOGIT), "logit"),
+    ("throughput", (metric_keys.SAMPLES_PER_S,), "samples/s"),
+    (
+        "episode outcomes",
+        (metric_keys.SUCCESS_RATE, metric_keys.FALL_RATE, metric_keys.EVAL_SUCCESS),
+        "fraction of episodes",
+    ),
+    ("episode length", (metric_keys.EPISODE_LENGTH,), "control steps"),
+    ("episode length (s)", (metric_keys.EPISODE_LENGTH_S,), "s"),
+    ("PPO step", (metric_keys.APPROX_KL, metric_keys.CLIP_FRACTION), ""),
+    ("value function", (metric_keys.EXPLAINED_VARIANCE,), "explained variance"),
+    ("learning rate", (metric_keys.LEARNING_RATE,), ""),
+    ("action std", (metric_keys.ACTION_STD,), "normalized action units"),
 )
 PANEL_COLUMNS = 3
 

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from physhsi import features as F
+from physhsi import features
 from physhsi.config import Config
 from physhsi.envs import objects as env_objects
 from physhsi.envs.batch import RawBatch
@@ -29,8 +29,8 @@ from physhsi.envs.scene_model import SceneTemplate, build_templates
 from physhsi.envs.tasks import TaskSpec, get_task
 from physhsi.envs.vec_env import VecEnv
 from physhsi.errors import ConfigError, DataError
-from physhsi.evaluation import metrics as M
-from physhsi.humanoid import constants as C
+from physhsi.evaluation import metrics
+from physhsi.humanoid import constants
 from physhsi.models import InferencePolicy, PolicyState
 from physhsi.scene import families
 from physhsi.scene.objects import SceneObject
@@ -54,7 +54,7 @@ class EvalSpec:
     objects: str = "test"
     perturb: str = "none"
     trials: int = 4096
-    seconds: float = M.TIME_LIMIT_S
+    seconds: float = metrics.TIME_LIMIT_S
     seed: int = 0
     batch_size: int = 64  # trials stepped together in one VecEnv
     deterministic: bool = True
@@ -83,7 +83,7 @@ def perturb_config(kind: str) -> PerturbConfig:
     raise ConfigError(f"eval perturb: expected one of {PERTURB_KINDS}, got {kind!r}")
 
 
-def eval_config(cfg: Config, task: str, seconds: float = M.TIME_LIMIT_S) -> Config:
+def eval_config(cfg: Config, task: str, seconds: float = metrics.TIME_LIMIT_S) -> Config:
     """Returns `cfg` set up for the paper's protocol (section 7.1) whatever the training config said:
     task `task`, episodes `seconds` long, no reference-state init, the character 1-10 m from the object,
     objects scaled 0.8-1.2, the 50 x 35 x 30 cm box scaled 0.5-1.5."""
@@ -157,10 +157,12 @@ def success_and_precision(task: TaskSpec, raw: RawBatch) -> tuple[np.ndarray, np
     box target. World frame, metres.
     """
     if task.objects == "sit":
-        return M.sit_success(raw.root_pos, raw.targets[:, 0])
+        return metrics.sit_success(raw.root_pos, raw.targets[:, 0])
     if task.objects == "lie":
-        return M.lie_success(raw.root_pos, raw.body_pos[:, C.HEAD_ID], raw.targets[:, 0], raw.targets[:, 1])
-    return M.carry_success(raw.box_center(), raw.targets[:, 0])
+        return metrics.lie_success(
+            raw.root_pos, raw.body_pos[:, constants.HEAD_ID], raw.targets[:, 0], raw.targets[:, 1]
+        )
+    return metrics.carry_success(raw.box_center(), raw.targets[:, 0])
 
 
 def policy_fn(state: PolicyState, deterministic: bool = True, seed: int = 0) -> Policy:
@@ -179,7 +181,7 @@ def reset_trials(env: VecEnv, trial_ids: Sequence[int], seed: int) -> np.ndarray
     return env.reset(use_rsi=False)
 
 
-def run_batch(env: VecEnv, policy: Policy, trial_ids: Sequence[int], seed: int) -> list[M.TrialResult]:
+def run_batch(env: VecEnv, policy: Policy, trial_ids: Sequence[int], seed: int) -> list[metrics.TrialResult]:
     """Runs one trial per env of `env` (built with auto_reset=False); returns one TrialResult each.
 
     Stops early once every trial has succeeded or failed; time is (first success step) x control dt.
@@ -187,7 +189,7 @@ def run_batch(env: VecEnv, policy: Policy, trial_ids: Sequence[int], seed: int) 
     obs = reset_trials(env, trial_ids, seed)
     start = success_and_precision(env.task, env.raw)[1]
     closest = start.copy()
-    tracker = M.FirstSuccessTracker(env.num_envs)
+    tracker = metrics.FirstSuccessTracker(env.num_envs)
     open_ = np.ones(env.num_envs, bool)
     limit = env.cores[0].max_steps
     fell_at = np.full(env.num_envs, np.nan)
@@ -211,11 +213,11 @@ def run_batch(env: VecEnv, policy: Policy, trial_ids: Sequence[int], seed: int) 
 
 def run_trials(
     spec: EvalSpec, cfg: Config, policy: Policy, trial_ids: Sequence[int], templates: list[SceneTemplate]
-) -> list[M.TrialResult]:
+) -> list[metrics.TrialResult]:
     """Runs `trial_ids` in VecEnv batches of `spec.batch_size` sharing `templates`; results in order."""
     ecfg = eval_config(cfg, spec.task, spec.seconds)
     task, pert = get_task(spec.task), perturb_config(spec.perturb)
-    results: list[M.TrialResult] = []
+    results: list[metrics.TrialResult] = []
     env: VecEnv | None = None
     for start in range(0, len(trial_ids), spec.batch_size):
         ids = list(trial_ids[start : start + spec.batch_size])
@@ -229,7 +231,7 @@ def run_trials(
 
 def evaluate(
     spec: EvalSpec, cfg: Config, state: PolicyState, trial_ids: Sequence[int] | None = None
-) -> list[M.TrialResult]:
+) -> list[metrics.TrialResult]:
     """Returns the TrialResults of `trial_ids` (default: all `spec.trials`) in this process.
 
     Raises DataError when the policy's observation size doesn't match the task's.
@@ -237,7 +239,7 @@ def evaluate(
     ids = list(range(spec.trials)) if trial_ids is None else list(trial_ids)
     task = get_task(spec.task)
     ecfg = eval_config(cfg, spec.task, spec.seconds)
-    obs_dim = F.STATE_DIM + task.goal_dim
+    obs_dim = features.STATE_DIM + task.goal_dim
     policy_obs = InferencePolicy.from_state(state).obs_dim
     if policy_obs != obs_dim:
         raise DataError(

@@ -14,8 +14,7 @@ import numpy as np
 
 from physhsi import geometry as geo
 from physhsi.errors import DataError
-from physhsi.humanoid import constants as C
-from physhsi.humanoid import mjcf
+from physhsi.humanoid import constants, mjcf
 
 _LOCK = threading.Lock()  # the cached MjData is shared; mj_kinematics calls must not interleave
 
@@ -44,13 +43,13 @@ def forward_kinematics(
     """
     root_pos = _check("root_pos", root_pos, 3)
     root_quat = _check("root_quat", root_quat, 4)
-    dof_pos = _check("dof_pos", dof_pos, C.NUM_DOFS)
+    dof_pos = _check("dof_pos", dof_pos, constants.NUM_DOFS)
     n = root_pos.shape[0]
     if root_quat.shape[0] != n or dof_pos.shape[0] != n:
         raise DataError("forward_kinematics: root_pos, root_quat and dof_pos need the same N")
     qpos = np.concatenate([root_pos, geo.quat_normalize(root_quat), dof_pos], axis=1)
-    body_pos = np.empty((n, C.NUM_BODIES, 3))
-    body_quat = np.empty((n, C.NUM_BODIES, 4))
+    body_pos = np.empty((n, constants.NUM_BODIES, 3))
+    body_quat = np.empty((n, constants.NUM_BODIES, 4))
     model, data = _model_and_data()
     with _LOCK:
         for i in range(n):

@@ -15,7 +15,7 @@ from collections.abc import Mapping
 import mujoco
 import numpy as np
 
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 
 TIMESTEP = 1.0 / 120.0
 FRICTION = "1 0.005 0.0001"  # sliding friction 1 as the AMP setups; small torsional / rolling terms
@@ -28,7 +28,7 @@ def _fmt(values: tuple[float, ...] | np.ndarray) -> str:
     return " ".join(f"{float(v):.6g}" for v in values)
 
 
-def _geom_xml(g: C.GeomSpec) -> str:
+def _geom_xml(g: constants.GeomSpec) -> str:
     shape = f'size="{_fmt(g.size)}"'
     if g.fromto is not None:
         shape += f' fromto="{_fmt(g.fromto)}"'
@@ -37,11 +37,11 @@ def _geom_xml(g: C.GeomSpec) -> str:
     return f'<geom name="{g.name}" type="{g.kind}" {shape} density="{g.density:g}" {_GEOM_COMMON}/>'
 
 
-def _joint_xml(j: C.JointSpec) -> list[str]:
+def _joint_xml(j: constants.JointSpec) -> list[str]:
     out = []
-    lower, upper = C.DOF_LOWER[j.dofs], C.DOF_UPPER[j.dofs]
+    lower, upper = constants.DOF_LOWER[j.dofs], constants.DOF_UPPER[j.dofs]
     for k, axis in enumerate(j.axes):
-        name = C.DOF_NAMES[j.dofs.start + k]
+        name = constants.DOF_NAMES[j.dofs.start + k]
         vec = {"x": "1 0 0", "y": "0 1 0", "z": "0 0 1"}[axis]
         out.append(
             f'<joint name="{name}" type="hinge" axis="{vec}" limited="true" range="{lower[k]:.10g} {upper[k]:.10g}"'
@@ -51,9 +51,9 @@ def _joint_xml(j: C.JointSpec) -> list[str]:
 
 
 def _body_xml(index: int, indent: int) -> list[str]:
-    name = C.BODY_NAMES[index]
+    name = constants.BODY_NAMES[index]
     pad = "  " * indent
-    pos = np.array([0.0, 0.0, C.ROOT_HEIGHT]) if index == 0 else C.BODY_OFFSETS[index]
+    pos = np.array([0.0, 0.0, constants.ROOT_HEIGHT]) if index == 0 else constants.BODY_OFFSETS[index]
     lines = [f'{pad}<body name="{name}" pos="{_fmt(pos)}">']
     if index == 0:
         lines.append(f'{pad}  <freejoint name="root"/>')
@@ -61,12 +61,12 @@ def _body_xml(index: int, indent: int) -> list[str]:
         lines.append(
             f'{pad}  <camera name="{TRACK_CAMERA}" mode="trackcom" pos="0 -6 1.9" xyaxes="1 0 0 0 0.4 1"/>'
         )
-    for j in C.JOINTS:
+    for j in constants.JOINTS:
         if j.body == name:
             lines.extend(f"{pad}  {x}" for x in _joint_xml(j))
-    lines.extend(f"{pad}  {_geom_xml(g)}" for g in C.GEOMS if g.body == name)
-    for child in range(C.NUM_BODIES):
-        if C.PARENTS[child] == index:
+    lines.extend(f"{pad}  {_geom_xml(g)}" for g in constants.GEOMS if g.body == name)
+    for child in range(constants.NUM_BODIES):
+        if constants.PARENTS[child] == index:
             lines.extend(_body_xml(child, indent + 1))
     lines.append(f"{pad}</body>")
     return lines
@@ -80,11 +80,11 @@ def humanoid_body_xml() -> str:
 def humanoid_actuator_xml() -> str:
     """Returns the `<actuator>` block: one position servo per DoF, in DoF order."""
     lines = ["  <actuator>"]
-    for i, name in enumerate(C.DOF_NAMES):
+    for i, name in enumerate(constants.DOF_NAMES):
         lines.append(
-            f'    <position name="{name}" joint="{name}" kp="{C.KP[i]:g}" kv="{C.KD[i]:g}" ctrllimited="true"'
-            f' ctrlrange="{C.DOF_LOWER[i]:.10g} {C.DOF_UPPER[i]:.10g}" forcelimited="true"'
-            f' forcerange="{-C.TORQUE_LIMIT[i]:g} {C.TORQUE_LIMIT[i]:g}"/>'
+            f'    <position name="{name}" joint="{name}" kp="{constants.KP[i]:g}" kv="{constants.KD[i]:g}" ctrllimited="true"'
+            f' ctrlrange="{constants.DOF_LOWER[i]:.10g} {constants.DOF_UPPER[i]:.10g}" forcelimited="true"'
+            f' forcerange="{-constants.TORQUE_LIMIT[i]:g} {constants.TORQUE_LIMIT[i]:g}"/>'
         )
     lines.append("  </actuator>")
     return "\n".join(lines)

@@ -17,8 +17,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from physhsi.motion import placement, synth
-from physhsi.motion import skeleton as sk
+from physhsi.motion import placement, skeleton, synth
 from physhsi.motion.clip import MotionClip, save_clip
 from physhsi.motion.importers.bvh import import_bvh
 from physhsi.motion.importers.continuity import continuous_dofs, continuous_quats
@@ -134,7 +133,9 @@ def build(out_dir: Path = PACKAGE_DIR, src_dir: Path = DEFAULT_SRC) -> Path:
         print(f"{clip.name:32s} {clip.num_frames:4d} frames {clip.duration:5.1f} s {facts}")
     for kind, args in KEPT_SYNTH:
         clip, _ = (synth.lie if kind == "lie" else synth.sit)(*args)
-        clip = replace(clip, dof_pos=continuous_dofs(sk.dofs_to_local_quats(clip.dof_pos)))  # hip z flips
+        clip = replace(
+            clip, dof_pos=continuous_dofs(skeleton.dofs_to_local_quats(clip.dof_pos))
+        )  # hip z flips
         save_clip(clip, out_dir / f"{clip.name}.npz", dtype=np.float32)
         entries.append({"file": f"{clip.name}.npz", "weight": 1.0})
         print(f"{clip.name:32s} {clip.num_frames:4d} frames (synthesized, kept)")

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from physhsi import geometry as geo
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 from physhsi.motion import ik
 
 ANKLE_Z = 0.0505  # m, foot body origin height when the foot is flat on the floor (box bottom 0.05 below)
@@ -131,7 +131,7 @@ def walk(
     quat = geo.quat_mul(geo.yaw_quat(yaw), geo.quat_from_axis_angle(np.array([0, 1.0, 0]), 0.06 * speed))
     root = np.concatenate([xy, np.full((t.size, 1), height)], axis=1)
     root = lower_to_reach(root, quat, feet)
-    dof = np.zeros((t.size, C.NUM_DOFS))
+    dof = np.zeros((t.size, constants.NUM_DOFS))
     track = Track(root, quat, dof, feet, fyaw, planted)
     legs_to(track)
     rest_arms(track.dof)
@@ -139,17 +139,17 @@ def walk(
     fwd = np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
     for side, name in enumerate(SIDES):
         ahead = np.sum((feet[:, side, :2] - xy) * fwd, axis=1)
-        track.dof[:, C.DOF_INDEX[f"{name}_shoulder_y"]] = 0.9 * ahead
-    track.dof[:, C.DOF_INDEX["abdomen_y"]] = 0.05 * speed
+        track.dof[:, constants.DOF_INDEX[f"{name}_shoulder_y"]] = 0.9 * ahead
+    track.dof[:, constants.DOF_INDEX["abdomen_y"]] = 0.05 * speed
     return track
 
 
 def rest_arms(dof: np.ndarray, elbow: float = -0.35, spread: float = 0.08) -> None:
     """Writes a relaxed arms-down pose (slightly bent elbows, arms a little away from the body) into `dof`."""
-    dof[:, C.DOF_INDEX["right_shoulder_x"]] = -spread
-    dof[:, C.DOF_INDEX["left_shoulder_x"]] = spread
-    dof[:, C.DOF_INDEX["right_elbow"]] = elbow
-    dof[:, C.DOF_INDEX["left_elbow"]] = elbow
+    dof[:, constants.DOF_INDEX["right_shoulder_x"]] = -spread
+    dof[:, constants.DOF_INDEX["left_shoulder_x"]] = spread
+    dof[:, constants.DOF_INDEX["right_elbow"]] = elbow
+    dof[:, constants.DOF_INDEX["left_elbow"]] = elbow
 
 
 def path(

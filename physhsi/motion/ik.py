@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from physhsi import geometry as geo
-from physhsi.humanoid import constants as C
-from physhsi.motion import skeleton as sk
+from physhsi.humanoid import constants
+from physhsi.motion import skeleton
 
 _Y = np.array([0.0, 1.0, 0.0])
 REACH = 0.999  # fraction of the full limb length a target is clamped to (keeps the hinge off its singularity)
@@ -54,16 +54,16 @@ def two_link(
     return local, hinge, world
 
 
-def _joint(name: str) -> C.JointSpec:
-    return next(j for j in C.JOINTS if j.name == name)
+def _joint(name: str) -> constants.JointSpec:
+    return next(j for j in constants.JOINTS if j.name == name)
 
 
 def set_sphere(dof: np.ndarray, joint: str, local_quat: np.ndarray) -> None:
     """Writes the Euler-xyz angles of `local_quat` [T, 4] (branch inside the limits, then clipped) into
     the DoFs of `joint` in `dof` [T, 28] (in place)."""
     j = _joint(joint)
-    lo, hi = C.DOF_LOWER[j.dofs], C.DOF_UPPER[j.dofs]
-    dof[:, j.dofs] = np.clip(sk._euler_in_limits(local_quat, lo, hi), lo, hi)
+    lo, hi = constants.DOF_LOWER[j.dofs], constants.DOF_UPPER[j.dofs]
+    dof[:, j.dofs] = np.clip(skeleton._euler_in_limits(local_quat, lo, hi), lo, hi)
 
 
 def solve_leg(
@@ -77,14 +77,16 @@ def solve_leg(
     """Sets hip, knee and ankle DoFs of `side` in `dof` [T, 28] (in place) so the foot body origin reaches
     `ankle_target` [T, 3] (world, m) with world orientation `foot_quat` [T, 4]; the knee axis follows the
     foot's y axis so knees point where the foot points."""
-    thigh = C.BODY_INDEX[f"{side}_thigh"]
-    hip = root_pos + geo.quat_rotate(root_quat, C.BODY_OFFSETS[thigh])
-    lengths = (float(-C.BODY_OFFSETS[thigh + 1][2]), float(-C.BODY_OFFSETS[thigh + 2][2]))
+    thigh = constants.BODY_INDEX[f"{side}_thigh"]
+    hip = root_pos + geo.quat_rotate(root_quat, constants.BODY_OFFSETS[thigh])
+    lengths = (float(-constants.BODY_OFFSETS[thigh + 1][2]), float(-constants.BODY_OFFSETS[thigh + 2][2]))
     hint = geo.quat_rotate(foot_quat, _Y)
     local, knee, world = two_link(root_quat, hip, ankle_target, lengths, hint, +1.0)
     set_sphere(dof, f"{side}_hip", local)
     kj = _joint(f"{side}_knee")
-    dof[:, kj.dofs.start] = np.clip(knee, C.DOF_LOWER[kj.dofs.start], C.DOF_UPPER[kj.dofs.start])
+    dof[:, kj.dofs.start] = np.clip(
+        knee, constants.DOF_LOWER[kj.dofs.start], constants.DOF_UPPER[kj.dofs.start]
+    )
     shin = geo.quat_mul(world, geo.quat_from_axis_angle(_Y, knee))
     set_sphere(dof, f"{side}_ankle", geo.quat_mul(geo.quat_conj(shin), foot_quat))
 
@@ -95,15 +97,17 @@ def solve_arm(
     """Sets shoulder and elbow DoFs of `side` in `dof` [T, 28] (in place) so the hand body origin reaches
     `hand_target` [T, 3] (world, m); spine and neck DoFs in `dof` must already be final. The elbow axis
     follows the torso's y axis (elbows bend in the torso's sagittal plane, pointing back/out)."""
-    pos, quat = sk.fk(root_pos, root_quat, dof)
-    upper = C.BODY_INDEX[f"{side}_upper_arm"]
-    torso_q = quat[:, C.PARENTS[upper]]
-    lengths = (float(-C.BODY_OFFSETS[upper + 1][2]), float(-C.BODY_OFFSETS[upper + 2][2]))
+    pos, quat = skeleton.fk(root_pos, root_quat, dof)
+    upper = constants.BODY_INDEX[f"{side}_upper_arm"]
+    torso_q = quat[:, constants.PARENTS[upper]]
+    lengths = (float(-constants.BODY_OFFSETS[upper + 1][2]), float(-constants.BODY_OFFSETS[upper + 2][2]))
     hint = geo.quat_rotate(torso_q, _Y)
     local, elbow, _ = two_link(torso_q, pos[:, upper], hand_target, lengths, hint, -1.0)
     set_sphere(dof, f"{side}_shoulder", local)
     ej = _joint(f"{side}_elbow")
-    dof[:, ej.dofs.start] = np.clip(elbow, C.DOF_LOWER[ej.dofs.start], C.DOF_UPPER[ej.dofs.start])
+    dof[:, ej.dofs.start] = np.clip(
+        elbow, constants.DOF_LOWER[ej.dofs.start], constants.DOF_UPPER[ej.dofs.start]
+    )
 
 
 def max_pelvis_height(
@@ -113,9 +117,9 @@ def max_pelvis_height(
     (sides right, left) within `margin` of full leg length, for pelvis xy [T, 2] and orientation [T, 4]."""
     out = np.full(root_xy.shape[0], np.inf)
     for side, target in zip(("right", "left"), ankle_targets, strict=True):
-        thigh = C.BODY_INDEX[f"{side}_thigh"]
-        leg = float(-C.BODY_OFFSETS[thigh + 1][2] - C.BODY_OFFSETS[thigh + 2][2]) * margin
-        hip_off = geo.quat_rotate(root_quat, C.BODY_OFFSETS[thigh])
+        thigh = constants.BODY_INDEX[f"{side}_thigh"]
+        leg = float(-constants.BODY_OFFSETS[thigh + 1][2] - constants.BODY_OFFSETS[thigh + 2][2]) * margin
+        hip_off = geo.quat_rotate(root_quat, constants.BODY_OFFSETS[thigh])
         horiz = np.linalg.norm(root_xy + hip_off[:, :2] - target[:, :2], axis=-1)
         reach = np.sqrt(np.maximum(leg * leg - horiz * horiz, 0.0))
         out = np.minimum(out, target[:, 2] + reach - hip_off[:, 2])

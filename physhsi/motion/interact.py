@@ -9,9 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from physhsi import geometry as geo
-from physhsi.humanoid import constants as C
-from physhsi.motion import gait, ik
-from physhsi.motion import skeleton as sk
+from physhsi.humanoid import constants
+from physhsi.motion import gait, ik, skeleton
 from physhsi.motion.gait import Track, smoothstep
 
 _Y = np.array([0.0, 1.0, 0.0])
@@ -21,7 +20,7 @@ HAND_R = 0.04  # hand sphere radius
 
 
 def _d(name: str) -> int:
-    return C.DOF_INDEX[name]
+    return constants.DOF_INDEX[name]
 
 
 def hold(track: Track, seconds: float, fps: float) -> Track:
@@ -72,8 +71,8 @@ def lie_down(fps: float, seated: Track, bed_h: float, inward: np.ndarray, second
     p_mid = np.array([*(p0[:2] + 0.5 * inward), bed_h + 0.05])
     p_lie = np.array([*(p0[:2] + inward), bed_h + 0.105])
     d0 = seated.dof[-1]
-    d_mid = np.zeros(C.NUM_DOFS)
-    d_lie = np.zeros(C.NUM_DOFS)
+    d_mid = np.zeros(constants.NUM_DOFS)
+    d_lie = np.zeros(constants.NUM_DOFS)
     for side, sign in (("right", -1.0), ("left", 1.0)):
         d_mid[[_d(f"{side}_hip_y"), _d(f"{side}_knee"), _d(f"{side}_ankle_y")]] = (-1.45, 0.15, 0.25)
         d_mid[[_d(f"{side}_shoulder_x"), _d(f"{side}_shoulder_y"), _d(f"{side}_elbow")]] = (
@@ -96,19 +95,19 @@ def lie_down(fps: float, seated: Track, bed_h: float, inward: np.ndarray, second
         quat = geo.slerp(np.broadcast_to(qa, (m, 4)), np.broadcast_to(qb, (m, 4)), s_turn)
         parts.append((root, quat, dof))
     root, quat, dof = (np.concatenate(x) for x in zip(*parts, strict=True))
-    bp, bq = sk.fk(root, quat, dof)
-    feet = bp[:, [C.BODY_INDEX["right_foot"], C.BODY_INDEX["left_foot"]]]
-    fyaw = geo.heading_angle(bq[:, [C.BODY_INDEX["right_foot"], C.BODY_INDEX["left_foot"]]])
+    bp, bq = skeleton.fk(root, quat, dof)
+    feet = bp[:, [constants.BODY_INDEX["right_foot"], constants.BODY_INDEX["left_foot"]]]
+    fyaw = geo.heading_angle(bq[:, [constants.BODY_INDEX["right_foot"], constants.BODY_INDEX["left_foot"]]])
     return Track(root, quat, dof, feet, fyaw, np.zeros((root.shape[0], 2), dtype=bool))
 
 
 def blend_pose(a: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
     """Returns DoFs [T, 28] blending poses a [28] -> b [28] by weights s [T]: each joint's local rotation
     is slerped (Euler angles interpolate badly near gimbal lock, e.g. a hip flexed 90 deg)."""
-    qa, qb = sk.dofs_to_local_quats(a), sk.dofs_to_local_quats(b)
-    shape = (s.size, C.NUM_BODIES, 4)
+    qa, qb = skeleton.dofs_to_local_quats(a), skeleton.dofs_to_local_quats(b)
+    shape = (s.size, constants.NUM_BODIES, 4)
     local = geo.slerp(np.broadcast_to(qa, shape), np.broadcast_to(qb, shape), s[:, None])
-    return sk.local_quats_to_dofs(local)
+    return skeleton.local_quats_to_dofs(local)
 
 
 def box_grasp_points(dims: np.ndarray) -> np.ndarray:
@@ -159,16 +158,18 @@ def grasp_pose(stand: Track, dims: np.ndarray) -> tuple[np.ndarray, float, float
     root = np.repeat(stand.root_pos[-1:], n, axis=0) - b[:, None] * fwd
     root[:, 2] = z
     quat = geo.quat_mul(geo.yaw_quat(np.full(n, yaw)), geo.quat_from_axis_angle(_Y, p))
-    dof = np.zeros((n, C.NUM_DOFS))
+    dof = np.zeros((n, constants.NUM_DOFS))
     dof[:, _d("abdomen_y")] = a
-    pos, _ = sk.fk(root, quat, dof)
+    pos, _ = skeleton.fk(root, quat, dof)
     targets = _box_frame_to_world(
         np.repeat(box[None], n, 0), geo.yaw_quat(np.full(n, yaw + np.pi)), box_grasp_points(dims)
     )
-    arm = 0.95 * float(-C.BODY_OFFSETS[4, 2] - C.BODY_OFFSETS[5, 2])
+    arm = 0.95 * float(-constants.BODY_OFFSETS[4, 2] - constants.BODY_OFFSETS[5, 2])
     reach = np.ones(n, dtype=bool)
     for k, side in enumerate(("right", "left")):
-        reach &= np.linalg.norm(pos[:, C.BODY_INDEX[f"{side}_upper_arm"]] - targets[:, k], axis=1) < arm
+        reach &= (
+            np.linalg.norm(pos[:, constants.BODY_INDEX[f"{side}_upper_arm"]] - targets[:, k], axis=1) < arm
+        )
     legs = ik.max_pelvis_height(root[:, :2], quat, [np.repeat(feet[i : i + 1], n, 0) for i in (0, 1)]) >= z
     score = np.where(reach & legs, z - 0.15 * p - 0.1 * a - 0.3 * b, -np.inf)
     i = int(np.argmax(score))
@@ -206,7 +207,7 @@ def pick_up(
     # reaching: arms blend from their standing pose to the grasp solution (solved at the crouch)
     reach = Track(*[getattr(track, f)[:n1].copy() for f in Track.__dataclass_fields__])
     hands_on_box(reach, box_pos[:n1], box_quat[:n1], dims)
-    arms = [_d(n) for n in C.DOF_NAMES if "shoulder" in n or "elbow" in n]
+    arms = [_d(n) for n in constants.DOF_NAMES if "shoulder" in n or "elbow" in n]
     w = smoothstep(np.linspace(0, 1, n1) / 0.9)[:, None]
     track.dof[:n1, arms] = (1 - w) * stand.dof[-1, arms] + w * reach.dof[:, arms]
     lift = Track(*[getattr(track, f)[n1:].copy() for f in Track.__dataclass_fields__])

@@ -24,11 +24,10 @@ from typing import Any
 import numpy as np
 import yaml
 
-from physhsi import features as F
+from physhsi import features
 from physhsi import geometry as geo
 from physhsi.errors import DataError
-from physhsi.humanoid import constants as C
-from physhsi.humanoid import kinematics as K
+from physhsi.humanoid import constants, kinematics
 from physhsi.motion.clip import MotionClip, load_clip
 from physhsi.motion.mirror import MIRROR_SUFFIX, mirror_clip
 
@@ -257,15 +256,17 @@ class MotionLibrary:
         h = self.history
         last = self._sample_frames(n, rng, h - 1)
         idx = last[:, None] - np.arange(h - 1, -1, -1)[None, :]  # [n, H], oldest first
-        states = np.take(fr["features"], idx.reshape(-1), axis=0).reshape(n, h, F.STATE_DIM)  # [n, H, 114]
+        states = np.take(fr["features"], idx.reshape(-1), axis=0).reshape(
+            n, h, features.STATE_DIM
+        )  # [n, H, 114]
         free = np.flatnonzero(~fr["has_object"][last])
         if free.size:
             obj_pos, obj_quat = self._random_objects(last[free], rng)
             rows = idx[free]
-            states[free, :, F.OBJ_POS.start : F.OBJ_ROT.stop] = _object_features(
+            states[free, :, features.OBJ_POS.start : features.OBJ_ROT.stop] = _object_features(
                 fr["root_pos"][rows], fr["heading"][rows], obj_pos, geo.heading_angle(obj_quat)
             )
-        return F.amp_observation(np.swapaxes(states, 0, 1))
+        return features.amp_observation(np.swapaxes(states, 0, 1))
 
 
 def _travel_directions(root_pos: np.ndarray, start: np.ndarray, length: np.ndarray, hz: float) -> np.ndarray:
@@ -319,15 +320,15 @@ def _clip_frames(clip: MotionClip, hz: float, index: int) -> dict[str, np.ndarra
     t = r["root_pos"].shape[0]
     if t < 2:
         raise DataError(f"{clip.source or clip.name}: clip shorter than two control steps at {hz} Hz")
-    lin = K.root_linear_velocity(r["root_pos"], hz)
-    ang = K.root_angular_velocity(r["root_quat"], hz)
-    dof_vel = K.dof_velocities(r["dof_pos"], hz)
-    body_pos, _ = K.forward_kinematics(r["root_pos"], r["root_quat"], r["dof_pos"])
+    lin = kinematics.root_linear_velocity(r["root_pos"], hz)
+    ang = kinematics.root_angular_velocity(r["root_quat"], hz)
+    dof_vel = kinematics.dof_velocities(r["dof_pos"], hz)
+    body_pos, _ = kinematics.forward_kinematics(r["root_pos"], r["root_quat"], r["dof_pos"])
     has = "obj_pos" in r
     obj_pos = r["obj_pos"] if has else np.zeros((t, 3))
     obj_quat = r["obj_quat"] if has else geo.quat_identity((t,))
-    key = body_pos[:, list(C.KEY_BODY_IDS)]
-    feats = F.state_features(
+    key = body_pos[:, list(constants.KEY_BODY_IDS)]
+    feats = features.state_features(
         r["root_pos"], r["root_quat"], lin, ang, r["dof_pos"], dof_vel, key, obj_pos, obj_quat
     )
     return {

@@ -14,7 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 from physhsi.motion.clip import MotionClip
 
 MIRROR_SUFFIX = "_mirrored"
@@ -30,8 +30,8 @@ def _counterpart(name: str) -> str:
 
 def dof_mirror() -> tuple[np.ndarray, np.ndarray]:
     """Returns (permutation [28], sign [28]): mirrored dof_pos = dof_pos[..., perm] * sign."""
-    perm = np.array([C.DOF_INDEX[_counterpart(n)] for n in C.DOF_NAMES])
-    sign = np.array([-1.0 if n.endswith(("_x", "_z")) else 1.0 for n in C.DOF_NAMES])
+    perm = np.array([constants.DOF_INDEX[_counterpart(n)] for n in constants.DOF_NAMES])
+    sign = np.array([-1.0 if n.endswith(("_x", "_z")) else 1.0 for n in constants.DOF_NAMES])
     return perm, sign
 
 

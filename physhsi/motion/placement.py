@@ -13,8 +13,8 @@ from dataclasses import replace
 import numpy as np
 
 from physhsi import geometry as geo
-from physhsi.humanoid import constants as C
-from physhsi.motion import skeleton as sk
+from physhsi.humanoid import constants
+from physhsi.motion import skeleton
 from physhsi.motion.clip import MotionClip, ObjectTrack
 
 SEAT_X = -0.05  # m, the seat target's x in the chair frame (synth's convention)
@@ -23,8 +23,10 @@ BED_SIZE = (1.4, 2.0)  # m, bed footprint (x across, y along the body)
 BOX_DIMS = (0.3, 0.35, 0.3)  # m, a carried box (x depth towards the character, y width, z height)
 HAND_R = 0.04  # m, the hand sphere radius
 _HANDS = (5, 8)  # right_hand, left_hand body indices
-_SEAT_GEOMS = tuple(i for i, n in enumerate(sk.GEOM_NAMES) if n in ("pelvis", "right_thigh", "left_thigh"))
-_BACK_GEOMS = tuple(i for i, n in enumerate(sk.GEOM_NAMES) if n in ("pelvis", "upper_waist", "torso"))
+_SEAT_GEOMS = tuple(
+    i for i, n in enumerate(skeleton.GEOM_NAMES) if n in ("pelvis", "right_thigh", "left_thigh")
+)
+_BACK_GEOMS = tuple(i for i, n in enumerate(skeleton.GEOM_NAMES) if n in ("pelvis", "upper_waist", "torso"))
 
 
 def standing_mask(clip: MotionClip, frac: float = 0.9) -> np.ndarray:
@@ -47,12 +49,12 @@ def flatten_feet(clip: MotionClip) -> tuple[MotionClip, dict[str, float]]:
     (it falls in ~1 s). A bone-offset error is constant in the foot's frame, so the correction D (the
     inverse of the mean planted tilt) right-multiplies the ankle's local rotation in every frame.
     """
-    pos, quat = sk.fk(clip.root_pos, clip.root_quat, clip.dof_pos)
-    local = sk.dofs_to_local_quats(clip.dof_pos)
+    pos, quat = skeleton.fk(clip.root_pos, clip.root_quat, clip.dof_pos)
+    local = skeleton.dofs_to_local_quats(clip.dof_pos)
     dof = clip.dof_pos.copy()
     info: dict[str, float] = {}
     for foot, ankle in (("right_foot", "right_ankle"), ("left_foot", "left_ankle")):
-        b = C.BODY_INDEX[foot]
+        b = constants.BODY_INDEX[foot]
         z = pos[:, b, 2]
         speed = np.r_[0.0, np.linalg.norm(np.diff(pos[:, b, :2], axis=0), axis=1) * clip.fps]
         planted = (z < z.min() + PLANTED_HEIGHT) & (speed < PLANTED_SPEED)
@@ -65,18 +67,18 @@ def flatten_feet(clip: MotionClip) -> tuple[MotionClip, dict[str, float]]:
         info[f"{foot}_tilt_deg"] = float(np.degrees(angle))
         if angle < FLAT_TILT_MIN:
             continue
-        joint = next(j for j in C.JOINTS if j.name == ankle)
+        joint = next(j for j in constants.JOINTS if j.name == ankle)
         fixed = geo.quat_mul(local[:, b], geo.quat_conj(mean)[None])
         euler = np.unwrap(geo.quat_to_euler_xyz(fixed), axis=0)
-        dof[:, joint.dofs] = np.clip(euler, C.DOF_LOWER[joint.dofs], C.DOF_UPPER[joint.dofs])
+        dof[:, joint.dofs] = np.clip(euler, constants.DOF_LOWER[joint.dofs], constants.DOF_UPPER[joint.dofs])
     return replace(clip, dof_pos=dof), info
 
 
 def floor_on_standing(clip: MotionClip) -> MotionClip:
     """Returns `clip` shifted vertically so the lowest foot point over standing frames is at z = 0 (the
     2nd percentile of the per-frame lowest foot-box corner, robust to single glitches)."""
-    pos, quat = sk.fk(clip.root_pos, clip.root_quat, clip.dof_pos)
-    low = sk.foot_sole_z(pos, quat).min(axis=-1)[standing_mask(clip)]
+    pos, quat = skeleton.fk(clip.root_pos, clip.root_quat, clip.dof_pos)
+    low = skeleton.foot_sole_z(pos, quat).min(axis=-1)[standing_mask(clip)]
     root = clip.root_pos.copy()
     root[:, 2] -= float(np.quantile(low, 0.02))
     return replace(clip, root_pos=root)
@@ -112,8 +114,8 @@ def place_chair(clip: MotionClip) -> tuple[MotionClip, dict[str, float]]:
     the seated pelvis xy, m). Seat height = the lowest pelvis / thigh geom point while seated; the chair
     faces the seated character's heading; the seat target is the seated pelvis xy at the seat height."""
     seated = _low_mask(clip, 0.04)
-    pos, quat = sk.fk(clip.root_pos[seated], clip.root_quat[seated], clip.dof_pos[seated])
-    seat_h = float(np.median(sk.geom_lowest_z(pos, quat)[:, list(_SEAT_GEOMS)].min(axis=-1)))
+    pos, quat = skeleton.fk(clip.root_pos[seated], clip.root_quat[seated], clip.dof_pos[seated])
+    seat_h = float(np.median(skeleton.geom_lowest_z(pos, quat)[:, list(_SEAT_GEOMS)].min(axis=-1)))
     yaw = _circular_mean(geo.heading_angle(clip.root_quat[seated]))
     pelvis = np.median(clip.root_pos[seated, :2], axis=0)
     fwd = np.array([np.cos(yaw), np.sin(yaw)])
@@ -128,8 +130,8 @@ def place_bed(clip: MotionClip) -> tuple[MotionClip, dict[str, float]]:
     """Returns the clip with a bed under the lying body (top = lowest pelvis / torso point while lying,
     at least 2 cm), origin under the lying pelvis, +y towards the head, and measurements."""
     lying = _low_mask(clip, 0.06)
-    pos, quat = sk.fk(clip.root_pos[lying], clip.root_quat[lying], clip.dof_pos[lying])
-    top = float(np.median(sk.geom_lowest_z(pos, quat)[:, list(_BACK_GEOMS)].min(axis=-1)))
+    pos, quat = skeleton.fk(clip.root_pos[lying], clip.root_quat[lying], clip.dof_pos[lying])
+    top = float(np.median(skeleton.geom_lowest_z(pos, quat)[:, list(_BACK_GEOMS)].min(axis=-1)))
     bed_h = max(top, 0.02)
     pelvis = np.median(pos[:, 0, :2], axis=0)
     head = np.median(pos[:, 2, :2], axis=0) - pelvis
@@ -158,7 +160,7 @@ def place_box(clip: MotionClip, pick: tuple[float, float] | None, put: tuple[flo
     by half its height, facing the character (+x towards it); on the floor before the pick-up (the
     lowest hand frame within `pick` s; None = held from the start) and after the put-down (`put`).
     The box blends over `blend_s` s between its floor and hand poses."""
-    pos, _ = sk.fk(clip.root_pos, clip.root_quat, clip.dof_pos)
+    pos, _ = skeleton.fk(clip.root_pos, clip.root_quat, clip.dof_pos)
     mid = 0.5 * (pos[:, _HANDS[0]] + pos[:, _HANDS[1]])
     yaw = np.unwrap(geo.heading_angle(clip.root_quat))
     d = np.array(BOX_DIMS)

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from physhsi.errors import DataError
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 from physhsi.motion.clip import MotionClip
 
 _RGBA = {"box": "0.8 0.55 0.3 1", "bed": "0.55 0.6 0.8 1", "sofa": "0.5 0.7 0.5 1"}
@@ -60,8 +60,8 @@ class ClipRenderer:
         import mujoco
 
         c = self.clip
-        self.data.qpos[C.ROOT_QPOS] = np.concatenate([c.root_pos[i], c.root_quat[i]])
-        self.data.qpos[C.DOF_QPOS] = c.dof_pos[i]
+        self.data.qpos[constants.ROOT_QPOS] = np.concatenate([c.root_pos[i], c.root_quat[i]])
+        self.data.qpos[constants.DOF_QPOS] = c.dof_pos[i]
         if self._mocap >= 0 and c.obj is not None:
             self.data.mocap_pos[self._mocap] = c.obj.pos[i]
             self.data.mocap_quat[self._mocap] = c.obj.quat[i]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from physhsi import geometry as geo
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 
 _X, _Y, _Z = np.eye(3)
 
@@ -19,9 +19,9 @@ def dofs_to_local_quats(dof_pos: np.ndarray) -> np.ndarray:
     """Returns local body rotations [..., 15, 4] (wxyz, body in parent frame; pelvis = identity) of hinge
     angles `dof_pos` [..., 28] rad: Rx @ Ry @ Rz for 3-DoF joints, Ry for elbows and knees."""
     dof_pos = np.asarray(dof_pos, dtype=np.float64)
-    out = geo.quat_identity((*dof_pos.shape[:-1], C.NUM_BODIES))
-    for j in C.JOINTS:
-        b = C.BODY_INDEX[j.body]
+    out = geo.quat_identity((*dof_pos.shape[:-1], constants.NUM_BODIES))
+    for j in constants.JOINTS:
+        b = constants.BODY_INDEX[j.body]
         if j.kind == "sphere":
             out[..., b, :] = geo.euler_xyz_to_quat(dof_pos[..., j.dofs])
         else:
@@ -87,10 +87,10 @@ def local_quats_to_dofs(local_quat: np.ndarray, clip_limits: bool = True) -> np.
     Euler angles of each 3-DoF joint (branch chosen inside the joint limits where possible) and the Euler
     y angle of elbows and knees. With `clip_limits`, angles are clipped to DOF_LOWER / DOF_UPPER."""
     local_quat = np.asarray(local_quat, dtype=np.float64)
-    dof = np.zeros((*local_quat.shape[:-2], C.NUM_DOFS))
-    for j in C.JOINTS:
-        q = local_quat[..., C.BODY_INDEX[j.body], :]
-        lo, hi = C.DOF_LOWER[j.dofs], C.DOF_UPPER[j.dofs]
+    dof = np.zeros((*local_quat.shape[:-2], constants.NUM_DOFS))
+    for j in constants.JOINTS:
+        q = local_quat[..., constants.BODY_INDEX[j.body], :]
+        lo, hi = constants.DOF_LOWER[j.dofs], constants.DOF_UPPER[j.dofs]
         if j.kind == "sphere":
             dof[..., j.dofs] = _euler_in_limits(q, lo, hi)
         else:
@@ -98,7 +98,7 @@ def local_quats_to_dofs(local_quat: np.ndarray, clip_limits: bool = True) -> np.
             d = geo.quat_rotate(q, -_Z)
             dof[..., j.dofs.start] = np.arctan2(-d[..., 0], -d[..., 2])
     if clip_limits:
-        dof = np.clip(dof, C.DOF_LOWER, C.DOF_UPPER)
+        dof = np.clip(dof, constants.DOF_LOWER, constants.DOF_UPPER)
     return dof
 
 
@@ -107,7 +107,11 @@ def fk(root_pos: np.ndarray, root_quat: np.ndarray, dof_pos: np.ndarray) -> tupl
     with root pose `root_pos` [..., 3], `root_quat` [..., 4] and hinge angles `dof_pos` [..., 28]."""
     local = dofs_to_local_quats(dof_pos)
     return chain_fk(
-        np.asarray(root_pos, float), np.asarray(root_quat, float), local, C.BODY_OFFSETS, C.PARENTS
+        np.asarray(root_pos, float),
+        np.asarray(root_quat, float),
+        local,
+        constants.BODY_OFFSETS,
+        constants.PARENTS,
     )
 
 
@@ -135,8 +139,8 @@ def geom_lowest_z(body_pos: np.ndarray, body_quat: np.ndarray) -> np.ndarray:
     """Returns the lowest world z [..., G] (m) of every collision geom in `constants.GEOMS`, given world
     body positions [..., 15, 3] and orientations [..., 15, 4]."""
     out = []
-    for g in C.GEOMS:
-        b = C.BODY_INDEX[g.body]
+    for g in constants.GEOMS:
+        b = constants.BODY_INDEX[g.body]
         p, q = body_pos[..., b, :], body_quat[..., b, :]
         if g.kind == "sphere":
             out.append(p[..., 2] + geo.quat_rotate(q, np.array(g.pos))[..., 2] - g.size[0])
@@ -153,8 +157,8 @@ def geom_lowest_z(body_pos: np.ndarray, body_quat: np.ndarray) -> np.ndarray:
     return np.stack(out, axis=-1)
 
 
-GEOM_NAMES: tuple[str, ...] = tuple(g.name for g in C.GEOMS)
-GEOM_BODY: tuple[int, ...] = tuple(C.BODY_INDEX[g.body] for g in C.GEOMS)
+GEOM_NAMES: tuple[str, ...] = tuple(g.name for g in constants.GEOMS)
+GEOM_BODY: tuple[int, ...] = tuple(constants.BODY_INDEX[g.body] for g in constants.GEOMS)
 
 
 def foot_sole_z(body_pos: np.ndarray, body_quat: np.ndarray) -> np.ndarray:

@@ -13,12 +13,12 @@ import math
 from collections.abc import Mapping
 from pathlib import Path
 
-from physhsi import metric_keys as mk
+from physhsi import metric_keys
 from physhsi.errors import DataError
 
 METRICS_FILE = "metrics.csv"
 # The columns of a new run's file: named as in `physhsi.metric_keys` (and the learner, and the dashboard).
-DEFAULT_COLUMNS = mk.CSV_COLUMNS
+DEFAULT_COLUMNS = metric_keys.CSV_COLUMNS
 
 
 class MetricsLog:
@@ -40,7 +40,7 @@ class MetricsLog:
         """Writes one row; unknown keys are ignored, missing ones left empty, NaN written empty."""
         cells = []
         for col in self.columns:
-            value = row.get(mk.LEGACY_COLUMNS.get(col, col))
+            value = row.get(metric_keys.LEGACY_COLUMNS.get(col, col))
             if value is None or (isinstance(value, float) and math.isnan(value)):
                 cells.append("")
             else:
@@ -63,7 +63,7 @@ class MetricsLog:
 
 def _current(column: str) -> str:
     """Returns today's key of a metrics.csv column (the same name unless it was renamed since)."""
-    return mk.LEGACY_COLUMNS.get(column, column)
+    return metric_keys.LEGACY_COLUMNS.get(column, column)
 
 
 def _number(cell: str) -> float:

@@ -10,7 +10,7 @@ import pytest
 from physhsi.config import Config
 from physhsi.envs import make_vec_env
 from physhsi.envs.batch_io import finish_step
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 
 
 @pytest.mark.parametrize("task", ["sit", "carry"])
@@ -19,13 +19,13 @@ def test_gather_reads_every_env_exactly_as_mujoco_has_it(task: str) -> None:
     env.reset()
     rng = np.random.default_rng(0)
     for _ in range(5):
-        env.step(rng.uniform(-1, 1, (3, C.NUM_DOFS)))
+        env.step(rng.uniform(-1, 1, (3, constants.NUM_DOFS)))
     raw = env.raw
     for i, core in enumerate(env.cores):
         d, lay = core.data, core.scene.template.layout
-        np.testing.assert_array_equal(raw.qpos[i], d.qpos[: C.HUMANOID_NQ])
-        np.testing.assert_array_equal(raw.qvel[i], d.qvel[: C.HUMANOID_NV])
-        np.testing.assert_array_equal(raw.body_pos[i], d.xpos[1 : 1 + C.NUM_BODIES])
+        np.testing.assert_array_equal(raw.qpos[i], d.qpos[: constants.HUMANOID_NQ])
+        np.testing.assert_array_equal(raw.qvel[i], d.qvel[: constants.HUMANOID_NV])
+        np.testing.assert_array_equal(raw.body_pos[i], d.xpos[1 : 1 + constants.NUM_BODIES])
         np.testing.assert_array_equal(raw.obj_pos[i], d.xpos[lay.object_body])
         np.testing.assert_array_equal(raw.obj_quat[i], d.xquat[lay.object_body])
         want = d.qvel[lay.object_dof : lay.object_dof + 6] if lay.object_dof >= 0 else np.zeros(6)
@@ -41,20 +41,20 @@ def test_gather_reads_every_env_exactly_as_mujoco_has_it(task: str) -> None:
 def test_put_ctrl_writes_pd_targets_and_refuses_a_nan_action_untouched() -> None:
     env = make_vec_env("sit", Config(), num_envs=2, seed=0)
     env.reset()
-    a = np.array([np.linspace(-2, 2, C.NUM_DOFS), np.zeros(C.NUM_DOFS)], np.float32)
+    a = np.array([np.linspace(-2, 2, constants.NUM_DOFS), np.zeros(constants.NUM_DOFS)], np.float32)
     env._views.put_ctrl(a)
-    want = C.ACTION_OFFSET + C.ACTION_SCALE * np.clip(a.astype(np.float64), -1, 1)
+    want = constants.ACTION_OFFSET + constants.ACTION_SCALE * np.clip(a.astype(np.float64), -1, 1)
     np.testing.assert_allclose(env.cores[0].data.ctrl, want[0], rtol=0, atol=1e-12)
     np.testing.assert_allclose(env.cores[1].data.ctrl, want[1], rtol=0, atol=1e-12)
     before = [c.data.ctrl.copy() for c in env.cores]
-    bad = np.zeros((2, C.NUM_DOFS))
+    bad = np.zeros((2, constants.NUM_DOFS))
     bad[1, 3] = np.nan
     with pytest.raises(ValueError, match=r"env indices \[1\]"):
         env.step(bad)
     for core, ctrl in zip(env.cores, before, strict=True):
         np.testing.assert_array_equal(core.data.ctrl, ctrl)  # nothing written, env 0's either
     with pytest.raises(ValueError, match=r"expected shape \[2, 28\]"):
-        env.step(np.zeros((3, C.NUM_DOFS)))
+        env.step(np.zeros((3, constants.NUM_DOFS)))
 
 
 def test_finish_step_books_returns_truncation_and_the_history() -> None:

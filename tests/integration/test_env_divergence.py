@@ -6,14 +6,14 @@ import numpy as np
 
 from physhsi.config import load_config
 from physhsi.envs import make_vec_env
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 
 
 def test_blown_up_velocities_end_the_episode_and_normal_steps_do_not() -> None:
     cfg = load_config("configs/smoke.yaml", ["env.rsi_prob=0"])
     venv = make_vec_env("sit", cfg, 2, seed=0, auto_reset=False)
     venv.reset()
-    stand = np.tile(C.standing_action(), (2, 1)).astype(np.float32)
+    stand = np.tile(constants.standing_action(), (2, 1)).astype(np.float32)
     for _ in range(3):
         out = venv.step(stand)
         assert not out.terminated.any() and not venv.diverged.any()
@@ -28,18 +28,18 @@ def test_blown_up_velocities_end_the_episode_and_normal_steps_do_not() -> None:
 def test_a_blow_up_below_mujocos_limit_ends_the_episode_inside_the_wire_limits() -> None:
     # Seen in a training run: a state with |obs| = 4.3e5 (MuJoCo resets only at 1e10) got the actor's
     # fragment stream rejected by the learner (service.max_abs_obs = 1e4).
-    from physhsi import features as F
+    from physhsi import features
     from physhsi.envs import tasks
 
     cfg = load_config("configs/smoke.yaml", ["env.rsi_prob=0"])
     venv = make_vec_env("sit", cfg, 2, seed=0)
     venv.reset()
-    stand = np.tile(C.standing_action(), (2, 1)).astype(np.float32)
+    stand = np.tile(constants.standing_action(), (2, 1)).astype(np.float32)
     venv.cores[1].data.qvel[0:3] = [3e4, 0.0, 0.0]  # 30 km/s: finite, far below MuJoCo's 1e10
     out = venv.step(stand)
     assert out.terminated.tolist() == [False, True]
     for field in (out.obs, out.amp_obs, out.final_obs):
-        assert np.abs(field).max() <= F.FEATURE_LIMIT < cfg.service.max_abs_obs
+        assert np.abs(field).max() <= features.FEATURE_LIMIT < cfg.service.max_abs_obs
     assert np.abs(out.obs[1]).max() < 50.0  # env 1 was reset to a fresh episode
     raw = venv.raw.copy()
     raw.qvel[0, 7] = np.nan

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from physhsi import features as F
+from physhsi import features
 from physhsi import geometry as geo
 from physhsi.config import Config
 from physhsi.envs import make_env
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 
 TASK_NAMES = ["sit", "lie", "carry", "carry_weights"]
 
@@ -36,7 +36,7 @@ def _rollout(task: str, seed: int, steps: int = 40) -> tuple[np.ndarray, np.ndar
     rng = np.random.default_rng(123)
     traj, rewards = [obs], []
     for _ in range(steps):
-        obs, r, term, trunc, _ = env.step(C.standing_action() + 0.3 * rng.normal(size=28))
+        obs, r, term, trunc, _ = env.step(constants.standing_action() + 0.3 * rng.normal(size=28))
         traj.append(obs)
         rewards.append(r)
         if term or trunc:
@@ -58,22 +58,24 @@ def test_observation_matches_simulator_state() -> None:
     env = make_env("sit", Config())
     env.reset(seed=3)
     for _ in range(5):
-        obs, *_ = env.step(C.standing_action())
+        obs, *_ = env.step(constants.standing_action())
     d = env.core.data
     root_q = d.qpos[3:7]
     assert obs.shape == (114 + 27,) and obs.dtype == np.float32
-    assert obs[F.ROOT_HEIGHT][0] == pytest.approx(d.qpos[2], abs=1e-6)
+    assert obs[features.ROOT_HEIGHT][0] == pytest.approx(d.qpos[2], abs=1e-6)
     inv = geo.heading_quat_inv(root_q)
-    np.testing.assert_allclose(obs[F.ROOT_LINVEL], geo.quat_rotate(inv, d.qvel[0:3]), atol=1e-5)
-    np.testing.assert_allclose(obs[F.DOF_VEL], d.qvel[6:34], atol=1e-4)
-    rhand = d.xpos[1 + C.BODY_INDEX["right_hand"]]
-    np.testing.assert_allclose(obs[F.KEY_POS][0:3], geo.quat_rotate(inv, rhand - d.qpos[0:3]), atol=1e-5)
+    np.testing.assert_allclose(obs[features.ROOT_LINVEL], geo.quat_rotate(inv, d.qvel[0:3]), atol=1e-5)
+    np.testing.assert_allclose(obs[features.DOF_VEL], d.qvel[6:34], atol=1e-4)
+    rhand = d.xpos[1 + constants.BODY_INDEX["right_hand"]]
+    np.testing.assert_allclose(
+        obs[features.KEY_POS][0:3], geo.quat_rotate(inv, rhand - d.qpos[0:3]), atol=1e-5
+    )
     # the sit target in the goal = the object's sit target mapped by the object pose
     core = env.core
     body = core.scene.template.layout.object_body
     tar = d.xpos[body] + geo.quat_rotate(d.xquat[body], core.obj_targets_local[0])
     goal = obs[114:]
-    np.testing.assert_allclose(goal[F.SIT_TARGET], geo.quat_rotate(inv, tar - d.qpos[0:3]), atol=1e-5)
+    np.testing.assert_allclose(goal[features.SIT_TARGET], geo.quat_rotate(inv, tar - d.qpos[0:3]), atol=1e-5)
 
 
 def test_object_distance_and_scale_at_reset() -> None:
@@ -92,7 +94,7 @@ def test_object_distance_and_scale_at_reset() -> None:
 def test_nan_action_is_a_clear_error() -> None:
     env = make_env("lie", Config())
     env.reset(seed=0)
-    bad = C.standing_action()
+    bad = constants.standing_action()
     bad[3] = np.nan
     with pytest.raises(ValueError, match="action"):
         env.step(bad)
@@ -105,9 +107,11 @@ def test_fall_terminates_and_timeout_truncates() -> None:
 
     env = make_env("sit", Config())
     env.reset(seed=0)
-    limp = -np.sign(C.ACTION_OFFSET + 1e-9)  # knees/elbows driven to their limits: the character collapses
+    limp = -np.sign(
+        constants.ACTION_OFFSET + 1e-9
+    )  # knees/elbows driven to their limits: the character collapses
     limp[:] = 0.0
-    limp[C.DOF_INDEX["right_knee"]] = limp[C.DOF_INDEX["left_knee"]] = 1.0
+    limp[constants.DOF_INDEX["right_knee"]] = limp[constants.DOF_INDEX["left_knee"]] = 1.0
     term = trunc = False
     for _ in range(150):
         _, _, term, trunc, info = env.step(limp)
@@ -116,5 +120,5 @@ def test_fall_terminates_and_timeout_truncates() -> None:
     assert term and not trunc and "episode_return" in info
     short = make_env("sit", Config(task=TaskConfig(episode_seconds=0.5)))
     short.reset(seed=0)
-    flags = [short.step(C.standing_action())[2:4] for _ in range(15)]
+    flags = [short.step(constants.standing_action())[2:4] for _ in range(15)]
     assert flags[-1] == (False, True) and all(f == (False, False) for f in flags[:-1])

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from physhsi import features as F
+from physhsi import features
 from physhsi.config import load_config
 from physhsi.envs import demo_sampler, make_vec_env, observation_dims, rsi_sampler
 from physhsi.envs.motion_hooks import task_motion_library
@@ -29,7 +29,7 @@ def test_demo_sampler_matches_the_discriminator_input_size() -> None:
     demos = demo_sampler(cfg)(64, np.random.default_rng(0))
     assert demos.shape == (64, amp_dim) and np.isfinite(demos).all()
     # object features are present in every demo (scene-conditioned discriminator)
-    obj = demos[:, F.OBJ_POS.start : F.OBJ_POS.stop]
+    obj = demos[:, features.OBJ_POS.start : features.OBJ_POS.stop]
     assert (np.linalg.norm(obj, axis=1) > 0).all()
 
 
@@ -37,11 +37,11 @@ def test_rsi_resets_start_from_clip_states_and_stay_finite() -> None:
     cfg = load_config("configs/smoke.yaml", ["env.rsi_prob=1.0"])
     envs = make_vec_env("sit", cfg, 4, seed=2, reset_state_sampler=rsi_sampler(cfg))
     obs = envs.reset()
-    heights = obs[:, F.ROOT_HEIGHT.start]
+    heights = obs[:, features.ROOT_HEIGHT.start]
     default = make_vec_env(
         "sit", dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, rsi_prob=0.0)), 4, seed=2
     )
-    default_heights = default.reset()[:, F.ROOT_HEIGHT.start]
+    default_heights = default.reset()[:, features.ROOT_HEIGHT.start]
     assert not np.allclose(heights, default_heights)  # not the default standing pose
     rng = np.random.default_rng(0)
     for _ in range(30):

@@ -7,24 +7,22 @@ import numpy as np
 import pytest
 
 from physhsi.config import Config
-from physhsi.envs import make_env
-from physhsi.envs import scene_model as SM
+from physhsi.envs import make_env, scene_model
 from physhsi.envs.perturb import PerturbConfig
 from physhsi.envs.scaling import ObjectScaler
-from physhsi.humanoid import constants as C
-from physhsi.humanoid import mjcf
+from physhsi.humanoid import constants, mjcf
 from physhsi.scene import families
 
 
 def _compiled_at(obj, scale: float, free: bool) -> mujoco.MjModel:
-    body = obj.mjcf_body(SM.OBJECT_BODY, pos=(3.0, 0.0, 0.0), scale=scale, free=free)
-    return mjcf.compile_model(mjcf.scene_xml(body, asset_xml=obj.mjcf_assets(SM.OBJECT_BODY, scale)))
+    body = obj.mjcf_body(scene_model.OBJECT_BODY, pos=(3.0, 0.0, 0.0), scale=scale, free=free)
+    return mjcf.compile_model(mjcf.scene_xml(body, asset_xml=obj.mjcf_assets(scene_model.OBJECT_BODY, scale)))
 
 
 @pytest.mark.parametrize(("family", "free", "scale"), [("chair", False, 1.17), ("box", True, 0.6)])
 def test_in_place_scaling_matches_compiled_model(family: str, free: bool, scale: float) -> None:
     obj = families.make_instance(family, 0, "train", 1)
-    tpl = SM.build_template(obj, free_object=free)
+    tpl = scene_model.build_template(obj, free_object=free)
     model = tpl.private_model()
     ObjectScaler(model, tpl.layout.object_body).apply(scale)
     ref = _compiled_at(obj, scale, free)
@@ -50,7 +48,7 @@ def test_in_place_scaling_matches_compiled_model(family: str, free: bool, scale:
 
 
 def test_rescaling_twice_is_absolute() -> None:
-    tpl = SM.build_template(families.make_instance("sofa", 0, "train", 0), free_object=False)
+    tpl = scene_model.build_template(families.make_instance("sofa", 0, "train", 0), free_object=False)
     model = tpl.private_model()
     sc = ObjectScaler(model, tpl.layout.object_body)
     before = model.geom_size.copy()
@@ -70,7 +68,7 @@ def test_projectiles_hit_the_character() -> None:
     balls = core.scene.template.layout.projectile_bodies
     touched = set()
     for _ in range(40):
-        env.step(C.standing_action())
+        env.step(constants.standing_action())
         d, m = core.data, core.model
         for c in d.contact[: d.ncon]:
             b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
@@ -89,7 +87,7 @@ def test_object_moves_mid_episode() -> None:
     body = core.scene.template.layout.object_body
     before = core.data.xpos[body].copy()
     for _ in range(step):
-        env.step(C.standing_action())
+        env.step(constants.standing_action())
     moved = np.linalg.norm(core.data.xpos[body][:2] - before[:2])
     assert 0.5 <= moved <= 2.0 + 1e-6
     assert np.allclose(core.targets_world[0][:2], core.data.xpos[body][:2], atol=0.3)  # target moved along

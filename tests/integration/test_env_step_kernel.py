@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from physhsi import features as F
+from physhsi import features
 from physhsi.config import Config
 from physhsi.envs import make_vec_env, tasks
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 
 
 @pytest.mark.parametrize("task", ["sit", "lie", "carry"])
@@ -19,16 +19,16 @@ def test_evaluate_equals_the_public_functions(task: str) -> None:
     env.reset()
     rng = np.random.default_rng(1)
     for _ in range(12):  # random actions: some envs stumble, so rewards and flags vary across rows
-        env.step(rng.uniform(-1, 1, (6, C.NUM_DOFS)))
+        env.step(rng.uniform(-1, 1, (6, constants.NUM_DOFS)))
     raw, prev = env.raw, env.prev
     raw.elapsed[0] = 1  # fall test not armed yet on row 0
-    raw.body_pos[1, C.HEAD_ID, 2] = 0.01  # row 1 fallen
+    raw.body_pos[1, constants.HEAD_ID, 2] = 0.01  # row 1 fallen
     raw.qvel[2, 9] = np.nan  # row 2 blown up
     raw.qpos[3, 0] += 5e3  # row 3: features beyond the clip limit
     obs, reward, success, failed = env._evaluate(raw, prev)
     want_obs = np.concatenate([raw.state(), env.task.goal(raw, None)], axis=1)
-    np.testing.assert_array_equal(obs, np.clip(want_obs, -F.FEATURE_LIMIT, F.FEATURE_LIMIT))
-    assert np.abs(obs[3]).max() == F.FEATURE_LIMIT
+    np.testing.assert_array_equal(obs, np.clip(want_obs, -features.FEATURE_LIMIT, features.FEATURE_LIMIT))
+    assert np.abs(obs[3]).max() == features.FEATURE_LIMIT
     want_reward = env.task.reward(prev, raw, env.dt, cfg).astype(np.float32)
     np.testing.assert_array_equal(reward, want_reward)
     np.testing.assert_array_equal(success, env.task.success(raw, cfg))

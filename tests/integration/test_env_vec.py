@@ -5,15 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from physhsi import features as F
-from physhsi import fragment
+from physhsi import features, fragment
 from physhsi.config import Config
 from physhsi.config.schema import EnvConfig, TaskConfig
-from physhsi.envs import make_vec_env
-from physhsi.envs import scene_model as SM
+from physhsi.envs import make_vec_env, scene_model
 from physhsi.envs.core import ReferenceState
-from physhsi.humanoid import constants as C
-from physhsi.humanoid import mjcf
+from physhsi.humanoid import constants, mjcf
 
 
 def _cfg(seconds: float = 0.4) -> Config:
@@ -24,13 +21,13 @@ def test_auto_reset_returns_final_obs_and_next_first_obs() -> None:
     env = make_vec_env("sit", _cfg(0.4), num_envs=3, seed=5)  # 12 control steps per episode
     obs = env.reset()
     assert obs.shape == (3, 141)
-    a = np.tile(C.standing_action(), (3, 1))
+    a = np.tile(constants.standing_action(), (3, 1))
     for _ in range(12):
         r = env.step(a)
     assert r.truncated.all() and not r.terminated.any()
     # final_obs is where the step went; obs is the first obs of the next episode (standing at the origin)
     assert not np.allclose(r.final_obs, r.obs)
-    np.testing.assert_allclose(r.obs[:, F.ROOT_LINVEL], 0.0, atol=1e-6)
+    np.testing.assert_allclose(r.obs[:, features.ROOT_LINVEL], 0.0, atol=1e-6)
     np.testing.assert_array_equal(env.raw.elapsed, 0)
     assert np.all(r.episode_return > 0) and r.episode_return.dtype == np.float32
     assert r.amp_obs.shape == (3, 2 * 114)
@@ -50,7 +47,7 @@ def test_builds_a_valid_fragment() -> None:
     timeout_obs, returns, actions = [], [], []
     rng = np.random.default_rng(0)
     for _ in range(t_len):
-        a = np.tile(C.standing_action(), (m, 1)) + 0.05 * rng.normal(size=(m, 28))
+        a = np.tile(constants.standing_action(), (m, 1)) + 0.05 * rng.normal(size=(m, 28))
         r = env.step(a)
         actions.append(a)
         obs.append(r.obs)
@@ -89,11 +86,11 @@ def test_resets_never_recompile_and_envs_have_own_objects(monkeypatch: pytest.Mo
         compiled.append(1)
         return real(*args, **kwargs)  # type: ignore[arg-type]
 
-    monkeypatch.setattr(SM.mjcf, "compile_model", counting_compile)
+    monkeypatch.setattr(scene_model.mjcf, "compile_model", counting_compile)
     env.reset()
     names, models = set(), set()
     for _ in range(30):  # 3-step episodes: 10 resets per env
-        env.step(np.tile(C.standing_action(), (4, 1)))
+        env.step(np.tile(constants.standing_action(), (4, 1)))
         for core in env.cores:
             names.add(core.scene.template.obj.name)
             models.add(id(core.model))
@@ -105,7 +102,7 @@ def test_resets_never_recompile_and_envs_have_own_objects(monkeypatch: pytest.Mo
 
 def test_reference_state_init_and_history() -> None:
     dof = np.zeros(28)
-    dof[C.DOF_INDEX["right_knee"]] = 0.4
+    dof[constants.DOF_INDEX["right_knee"]] = 0.4
     hist = np.full((1, 114), 0.5, np.float32)
 
     def sampler(rng: np.random.Generator) -> ReferenceState:
@@ -124,14 +121,14 @@ def test_reference_state_init_and_history() -> None:
     cfg = Config(env=EnvConfig(rsi_prob=1.0))
     env = make_vec_env("sit", cfg, num_envs=2, seed=0, reset_state_sampler=sampler)
     obs = env.reset()
-    np.testing.assert_allclose(obs[:, F.ROOT_HEIGHT], 0.95, atol=1e-6)
-    np.testing.assert_allclose(obs[:, F.ROOT_LINVEL], [[1.0, 0.0, 0.0]] * 2, atol=1e-6)
-    np.testing.assert_allclose(obs[:, F.ROOT_ANGVEL], [[0.0, 0.0, 0.5]] * 2, atol=1e-6)
-    np.testing.assert_allclose(obs[:, F.OBJ_POS], [[2.0, 0.0, -0.95]] * 2, atol=1e-6)
-    assert obs[0, F.JOINT_ROT][6 * 3 + 1 + 6 + 1 + 6] == pytest.approx(0.4)  # right knee
+    np.testing.assert_allclose(obs[:, features.ROOT_HEIGHT], 0.95, atol=1e-6)
+    np.testing.assert_allclose(obs[:, features.ROOT_LINVEL], [[1.0, 0.0, 0.0]] * 2, atol=1e-6)
+    np.testing.assert_allclose(obs[:, features.ROOT_ANGVEL], [[0.0, 0.0, 0.5]] * 2, atol=1e-6)
+    np.testing.assert_allclose(obs[:, features.OBJ_POS], [[2.0, 0.0, -0.95]] * 2, atol=1e-6)
+    assert obs[0, features.JOINT_ROT][6 * 3 + 1 + 6 + 1 + 6] == pytest.approx(0.4)  # right knee
     np.testing.assert_array_equal(env.history[:, 0], 0.5)  # back-filled from the reference
     obs_default = env.reset(use_rsi=False)
-    np.testing.assert_allclose(obs_default[:, F.ROOT_HEIGHT], C.ROOT_HEIGHT, atol=1e-6)
+    np.testing.assert_allclose(obs_default[:, features.ROOT_HEIGHT], constants.ROOT_HEIGHT, atol=1e-6)
 
 
 def test_unstable_simulation_ends_the_episode_as_a_failure() -> None:

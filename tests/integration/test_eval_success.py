@@ -14,7 +14,7 @@ from physhsi.config import load_config
 from physhsi.envs.tasks import get_task
 from physhsi.envs.vec_env import VecEnv
 from physhsi.evaluation import runner
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 
 SMOKE_TINY = ["scene.test_sit_instances=2", "scene.test_lie_instances=2"]
 
@@ -49,7 +49,7 @@ def test_sit_success_at_019_not_021(rng: np.random.Generator) -> None:
     assert success.tolist() == [True, False]
     # The pelvis body origin is the root: the read-back distance is the placed one.
     np.testing.assert_allclose(precision, [0.19, 0.21], atol=1e-9)
-    np.testing.assert_allclose(env.raw.body_pos[:, C.PELVIS_ID], env.raw.root_pos, atol=1e-9)
+    np.testing.assert_allclose(env.raw.body_pos[:, constants.PELVIS_ID], env.raw.root_pos, atol=1e-9)
 
 
 def test_lie_needs_hip_and_head_within_030(rng: np.random.Generator) -> None:
@@ -60,7 +60,7 @@ def test_lie_needs_hip_and_head_within_030(rng: np.random.Generator) -> None:
         core = env.cores[i]
         _place_root(env, i, core.targets_world[0] + d_hip * _horizontal(rng))
         # The head follows the pose; move the head target (an episode constant) to the wanted distance.
-        core.targets_world[1] = core.data.xpos[1 + C.HEAD_ID] + d_head * _horizontal(rng)
+        core.targets_world[1] = core.data.xpos[1 + constants.HEAD_ID] + d_head * _horizontal(rng)
         core.write_episode(env.raw, i)
     success, precision = runner.success_and_precision(env.task, env.raw)
     assert success.tolist() == [True, False, False]
@@ -92,7 +92,7 @@ def test_run_batch_keeps_the_first_success(rng: np.random.Generator) -> None:
     """A scripted 'policy' teleports box 0 near its target, later closer; box 1 stays 0.35 m away."""
     env = _env("carry", 2)
     calls = {"n": 0}
-    stand = np.tile(C.standing_action(), (2, 1))
+    stand = np.tile(constants.standing_action(), (2, 1))
 
     def scripted(obs: np.ndarray) -> np.ndarray:
         k = calls["n"]
@@ -126,7 +126,7 @@ def test_default_reset_protocol_distances_and_scales() -> None:
     env = _env("sit", 8)
     runner.reset_trials(env, list(range(8)), seed=3)
     raw = env.raw
-    assert np.allclose(raw.root_pos[:, :2], 0.0) and np.all(raw.qpos[:, C.DOF_QPOS] == 0.0)
+    assert np.allclose(raw.root_pos[:, :2], 0.0) and np.all(raw.qpos[:, constants.DOF_QPOS] == 0.0)
     dist = np.linalg.norm(raw.obj_pos[:, :2], axis=1)
     assert np.all(dist >= 1.0 - 1e-9) and np.all(dist <= 10.0 + 2.0)  # + clearance for large objects
     for i, core in enumerate(env.cores):
@@ -137,10 +137,10 @@ def test_default_reset_protocol_distances_and_scales() -> None:
 
 def test_falls_and_survival_time_are_reported() -> None:
     env = _env("sit", 4, seconds=3.0)
-    stand = C.standing_action()
+    stand = constants.standing_action()
 
     def policy(obs: np.ndarray) -> np.ndarray:  # envs 0-1 hold the standing pose, 2-3 go limp at zero
-        out = np.zeros((len(obs), C.NUM_DOFS), np.float32)
+        out = np.zeros((len(obs), constants.NUM_DOFS), np.float32)
         out[:2] = stand
         return out
 

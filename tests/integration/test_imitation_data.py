@@ -10,13 +10,13 @@ from physhsi.envs import make_vec_env, rsi_sampler
 from physhsi.envs.core import ReferenceState
 from physhsi.envs.imitation_data import pose_action, tracking_pairs
 from physhsi.envs.motion_hooks import observation_dims, reference_state, task_motion_library
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 
 
 def test_labels_are_the_next_clip_poses_and_observations_start_on_the_clip() -> None:
     cfg = load_config("configs/smoke.yaml", ["env.rsi_prob=1.0"])
     obs, act = tracking_pairs(cfg, starts=6, seed=1, steps=5, noise=0.0, envs=3)
-    assert obs.shape[1] == observation_dims(cfg)[0] and act.shape == (len(obs), C.NUM_DOFS)
+    assert obs.shape[1] == observation_dims(cfg)[0] and act.shape == (len(obs), constants.NUM_DOFS)
     assert 6 <= len(obs) <= 6 * 5 and np.isfinite(obs).all()
     fr = task_motion_library(cfg).frames()
     clip_actions = pose_action(fr["dof_pos"])
@@ -43,7 +43,7 @@ def test_next_pose_labels_track_the_clip_better_than_holding_the_pose() -> None:
             venv.reset_env(0, use_rsi=True)
             for a in labels:
                 venv.step(a[None])
-            errs.append(np.abs(core.data.qpos[C.DOF_QPOS] - fr["dof_pos"][g + 5]).mean())
+            errs.append(np.abs(core.data.qpos[constants.DOF_QPOS] - fr["dof_pos"][g + 5]).mean())
     assert np.median(err_track) < 0.1 and np.median(err_track) < 0.7 * np.median(err_hold)
 
 
@@ -73,7 +73,7 @@ def test_object_bearing_fixes_the_random_placement() -> None:
     venv = make_vec_env("sit", cfg, 1, seed=4, auto_reset=False, reset_state_sampler=rsi_sampler(cfg))
     core = venv.cores[0]
     base = ReferenceState(np.array([0.0, 0.0, 0.9]), np.array([1.0, 0, 0, 0]), np.zeros(3), np.zeros(3),
-                          C.ACTION_OFFSET.copy() * 0, np.zeros(C.NUM_DOFS), obj_bearing=1.2)  # fmt: skip
+                          constants.ACTION_OFFSET.copy() * 0, np.zeros(constants.NUM_DOFS), obj_bearing=1.2)  # fmt: skip
     core.sampler = lambda _rng: base
     for _ in range(3):
         venv.reset_env(0, use_rsi=True)

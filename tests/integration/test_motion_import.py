@@ -9,9 +9,9 @@ import pytest
 
 from physhsi import geometry as geo
 from physhsi.cli.main import main
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 from physhsi.humanoid.kinematics import forward_kinematics
-from physhsi.motion import skeleton as sk
+from physhsi.motion import skeleton
 from physhsi.motion.clip import load_clip
 from physhsi.motion.importers.amass import import_amass
 from physhsi.motion.importers.bvh import import_bvh, parse_bvh
@@ -43,7 +43,9 @@ def test_poselib_import_keeps_root_and_body_positions(name: str) -> None:
     body_pos, _ = forward_kinematics(clip.root_pos, clip.root_quat, clip.dof_pos)
     err = np.linalg.norm(body_pos - expected, axis=-1)
     assert err.max() < 0.02, f"max body error {err.max():.4f} m"
-    assert np.all(clip.dof_pos >= C.DOF_LOWER - 1e-9) and np.all(clip.dof_pos <= C.DOF_UPPER + 1e-9)
+    assert np.all(clip.dof_pos >= constants.DOF_LOWER - 1e-9) and np.all(
+        clip.dof_pos <= constants.DOF_UPPER + 1e-9
+    )
 
 
 def test_tpose_state_is_rejected_with_field() -> None:
@@ -66,14 +68,14 @@ def test_cmu_bvh_walk_has_a_plausible_gait() -> None:
     body_pos, body_quat = forward_kinematics(clip.root_pos, clip.root_quat, clip.dof_pos)
     standing = np.quantile(clip.root_pos[:, 2], 0.9)
     assert 0.8 < standing < 1.0, standing
-    feet = body_pos[:, [C.BODY_INDEX["right_foot"], C.BODY_INDEX["left_foot"]]]
+    feet = body_pos[:, [constants.BODY_INDEX["right_foot"], constants.BODY_INDEX["left_foot"]]]
     travel = clip.root_pos[-1, :2] - clip.root_pos[0, :2]
     assert np.linalg.norm(travel) > 2.0  # it walks a few metres
     fwd = np.append(travel / np.linalg.norm(travel), 0.0)
     assert _steps(feet, fwd) >= 4
-    sole = sk.foot_sole_z(body_pos, body_quat)
+    sole = skeleton.foot_sole_z(body_pos, body_quat)
     assert np.quantile(sole.min(axis=1), 0.05) == pytest.approx(0.0, abs=1e-6)  # put back on the floor
-    head_up = body_pos[:, C.BODY_INDEX["head"], 2] - clip.root_pos[:, 2]
+    head_up = body_pos[:, constants.BODY_INDEX["head"], 2] - clip.root_pos[:, 2]
     assert np.median(head_up) > 0.35  # upright: head above the pelvis
 
 
@@ -98,9 +100,9 @@ def test_amass_fixture_maps_smpl_joints(tmp_path: Path) -> None:
     clip = import_amass(f)
     assert clip.fps == 120.0 and clip.num_frames == t
     np.testing.assert_allclose(np.degrees(geo.heading_angle(clip.root_quat)), -90.0, atol=3.0)
-    knee = np.degrees(clip.dof_pos[:, C.DOF_INDEX["left_knee"]])
+    knee = np.degrees(clip.dof_pos[:, constants.DOF_INDEX["left_knee"]])
     assert knee[-1] - knee[0] == pytest.approx(60.0, abs=3.0)
-    assert abs(np.degrees(clip.dof_pos[-1, C.DOF_INDEX["right_knee"]])) < 12.0
+    assert abs(np.degrees(clip.dof_pos[-1, constants.DOF_INDEX["right_knee"]])) < 12.0
     moved = clip.root_pos[-1, :2] - clip.root_pos[0, :2]
     # the root follows the source translation, scaled by leg length (ours ~0.83 m vs SMPL ~0.81 m)
     assert moved[1] == pytest.approx(-0.5, rel=0.15) and abs(moved[0]) < 0.01

@@ -7,12 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from physhsi import features as F
+from physhsi import features
 from physhsi import geometry as geo
 from physhsi.config import Config
 from physhsi.errors import DataError
-from physhsi.humanoid import constants as C
-from physhsi.humanoid import kinematics as K
+from physhsi.humanoid import constants, kinematics
 from physhsi.motion.clip import MotionClip, ObjectTrack, save_clip
 from physhsi.motion.library import MotionLibrary, read_dataset, resample
 from physhsi.motion.synth import sit, walk
@@ -30,32 +29,38 @@ def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_demo_observation_equals_env_features(dataset: Path) -> None:
     lib = MotionLibrary(read_dataset(dataset), control_hz=30, history=2)
     obs = lib.sample_demo_observations(256, np.random.default_rng(1))
-    assert obs.shape == (256, 2 * F.STATE_DIM) and obs.dtype == np.float32
+    assert obs.shape == (256, 2 * features.STATE_DIM) and obs.dtype == np.float32
     # recompute one sit window directly with state_features and compare
     clip = lib.clip(1)
     r = resample(clip, 30)
-    lin, ang = K.root_linear_velocity(r["root_pos"], 30), K.root_angular_velocity(r["root_quat"], 30)
-    vel = K.dof_velocities(r["dof_pos"], 30)
-    body, _ = K.forward_kinematics(r["root_pos"], r["root_quat"], r["dof_pos"])
-    ref = F.state_features(r["root_pos"], r["root_quat"], lin, ang, r["dof_pos"], vel,
-                           body[:, list(C.KEY_BODY_IDS)], r["obj_pos"], r["obj_quat"])  # fmt: skip
+    lin, ang = (
+        kinematics.root_linear_velocity(r["root_pos"], 30),
+        kinematics.root_angular_velocity(r["root_quat"], 30),
+    )
+    vel = kinematics.dof_velocities(r["dof_pos"], 30)
+    body, _ = kinematics.forward_kinematics(r["root_pos"], r["root_quat"], r["dof_pos"])
+    ref = features.state_features(r["root_pos"], r["root_quat"], lin, ang, r["dof_pos"], vel,
+                           body[:, list(constants.KEY_BODY_IDS)], r["obj_pos"], r["obj_quat"])  # fmt: skip
     pairs = np.concatenate([ref[:-1], ref[1:]], axis=1)
-    sit_rows = obs[np.abs(obs[:, F.OBJ_POS.start]) < 9.0]
+    sit_rows = obs[np.abs(obs[:, features.OBJ_POS.start]) < 9.0]
     dist = np.min(np.abs(sit_rows[:, None, :] - pairs[None]).max(-1), axis=1)
     assert np.sum(dist < 1e-5) > 20  # many sampled rows are exactly sit windows
 
 
 def test_locomotion_demos_get_random_objects(dataset: Path) -> None:
     lib = MotionLibrary(read_dataset(dataset), history=3)
-    obs = lib.sample_demo_observations(2000, np.random.default_rng(2)).reshape(2000, 3, F.STATE_DIM)
-    planar = np.linalg.norm(obs[:, -1, F.OBJ_POS.start : F.OBJ_POS.start + 2], axis=-1)
-    rot = obs[:, -1, F.OBJ_ROT]
+    obs = lib.sample_demo_observations(2000, np.random.default_rng(2)).reshape(2000, 3, features.STATE_DIM)
+    planar = np.linalg.norm(obs[:, -1, features.OBJ_POS.start : features.OBJ_POS.start + 2], axis=-1)
+    rot = obs[:, -1, features.OBJ_ROT]
     np.testing.assert_allclose(np.linalg.norm(rot[:, :3], axis=-1), 1.0, atol=1e-5)
     far = planar > 1.5  # sit clips keep their chair within ~3.3 m; walks get objects 1-10 m away
     assert far.sum() > 100 and planar.max() <= 10.0 + 1e-4 and planar.max() > 7.0
     # a static object: its distance from the root changes only by the root motion over the H frames
     # (the root rotation is heading-local, so the world heading cannot be read back from the state)
-    dist = [np.linalg.norm(obs[:, k, F.OBJ_POS.start : F.OBJ_POS.start + 2], axis=-1) for k in range(3)]
+    dist = [
+        np.linalg.norm(obs[:, k, features.OBJ_POS.start : features.OBJ_POS.start + 2], axis=-1)
+        for k in range(3)
+    ]
     step = np.abs(dist[2] - dist[0])
     assert np.median(step) < 0.2  # relative position changes only by the root motion (<0.1 m / 2 steps)
 
@@ -73,7 +78,7 @@ def test_weights_and_lengths_drive_clip_choice(dataset: Path) -> None:
 def test_reference_states_are_consistent_clip_states(dataset: Path) -> None:
     lib = MotionLibrary(read_dataset(dataset))
     s = lib.sample_reference_states(64, np.random.default_rng(4))
-    assert s.root_pos.shape == (64, 3) and s.dof_vel.shape == (64, C.NUM_DOFS)
+    assert s.root_pos.shape == (64, 3) and s.dof_vel.shape == (64, constants.NUM_DOFS)
     np.testing.assert_allclose(np.linalg.norm(s.root_quat, axis=1), 1.0, atol=1e-9)
     for i in range(0, 64, 9):
         clip = lib.clip(int(s.clip[i]))
@@ -106,7 +111,7 @@ def test_from_config_builds_the_builtin_set(tmp_path: Path) -> None:
     lib = MotionLibrary.from_config(cfg)
     assert len(lib) >= 10 and lib.history == cfg.env.amp_history
     obs = lib.sample_demo_observations(32, np.random.default_rng(0))
-    assert obs.shape == (32, cfg.env.amp_history * F.STATE_DIM) and np.isfinite(obs).all()
+    assert obs.shape == (32, cfg.env.amp_history * features.STATE_DIM) and np.isfinite(obs).all()
 
 
 BUILTIN_WALK = Path(__file__).parents[2] / "physhsi/data/motions/walk_amp_humanoid_walk.npz"
@@ -146,4 +151,6 @@ def test_mirror_adds_the_reflection_of_every_clip(dataset: Path) -> None:
     fr, fm = plain.frames(), both.frames()
     n = len(fr["root_pos"])
     np.testing.assert_allclose(fm["root_pos"][n:, 1], -fr["root_pos"][:, 1])
-    np.testing.assert_allclose(fm["features"][n:, F.ROOT_HEIGHT], fr["features"][:, F.ROOT_HEIGHT])
+    np.testing.assert_allclose(
+        fm["features"][n:, features.ROOT_HEIGHT], fr["features"][:, features.ROOT_HEIGHT]
+    )

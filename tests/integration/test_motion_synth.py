@@ -8,17 +8,16 @@ import numpy as np
 import pytest
 
 from physhsi import geometry as geo
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 from physhsi.humanoid.kinematics import forward_kinematics
-from physhsi.motion import skeleton as sk
-from physhsi.motion import synth
+from physhsi.motion import skeleton, synth
 from physhsi.motion.clip import MotionClip, load_clip
 from physhsi.motion.library import read_dataset
 
 SLIDE_LIMIT = 0.02  # m, planted foot horizontal travel
 FLOOR_TOLERANCE = 0.005  # m, IK residual allowed below z = 0
 CONTACT_TOLERANCE = 0.03  # m, hips on seat / hands on box sides
-FOOT_IDS = (C.BODY_INDEX["right_foot"], C.BODY_INDEX["left_foot"])
+FOOT_IDS = (constants.BODY_INDEX["right_foot"], constants.BODY_INDEX["left_foot"])
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +43,7 @@ def test_dataset_covers_every_skill(built: list) -> None:
 
 def test_planted_feet_do_not_slide(built: list) -> None:
     for clip, info, _, bp, bq in built:
-        sole = sk.foot_sole_z(bp, bq)
+        sole = skeleton.foot_sole_z(bp, bq)
         for side, body in enumerate(FOOT_IDS):
             planted = info["planted"][:, side]
             assert np.all(sole[planted, side] < 0.01), clip.name  # planted means on the floor
@@ -55,18 +54,18 @@ def test_planted_feet_do_not_slide(built: list) -> None:
 
 def test_no_body_below_the_floor(built: list) -> None:
     for clip, _, _, bp, bq in built:
-        low = sk.geom_lowest_z(bp, bq).min()
+        low = skeleton.geom_lowest_z(bp, bq).min()
         assert low >= -FLOOR_TOLERANCE, f"{clip.name}: a geom reaches {low:.4f} m"
 
 
 def test_joint_limits_respected(built: list) -> None:
     for clip, *_ in built:
-        assert np.all(clip.dof_pos >= C.DOF_LOWER - 1e-9), clip.name
-        assert np.all(clip.dof_pos <= C.DOF_UPPER + 1e-9), clip.name
+        assert np.all(clip.dof_pos >= constants.DOF_LOWER - 1e-9), clip.name
+        assert np.all(clip.dof_pos <= constants.DOF_UPPER + 1e-9), clip.name
 
 
 def test_hips_rest_on_the_seat_when_seated(built: list) -> None:
-    pelvis = sk.GEOM_NAMES.index("pelvis")
+    pelvis = skeleton.GEOM_NAMES.index("pelvis")
     seen = 0
     for clip, info, _, bp, bq in built:
         if "seated" not in info:
@@ -74,7 +73,7 @@ def test_hips_rest_on_the_seat_when_seated(built: list) -> None:
         seen += 1
         seated = info["seated"]
         assert seated.sum() >= 30
-        gap = sk.geom_lowest_z(bp[seated], bq[seated])[:, pelvis] - info["seat_h"]
+        gap = skeleton.geom_lowest_z(bp[seated], bq[seated])[:, pelvis] - info["seat_h"]
         assert np.abs(gap).max() <= CONTACT_TOLERANCE, clip.name
         # over the seat: the pelvis is inside the seat footprint of the object
         local = geo.quat_rotate_inv(clip.obj.quat[seated], bp[seated, 0] - clip.obj.pos[seated])
@@ -83,11 +82,11 @@ def test_hips_rest_on_the_seat_when_seated(built: list) -> None:
 
 
 def test_lying_body_rests_on_the_bed(built: list) -> None:
-    pelvis, torso = sk.GEOM_NAMES.index("pelvis"), sk.GEOM_NAMES.index("torso")
+    pelvis, torso = skeleton.GEOM_NAMES.index("pelvis"), skeleton.GEOM_NAMES.index("torso")
     for clip, info, _, bp, bq in built:
         if "lying" not in info:
             continue
-        low = sk.geom_lowest_z(bp[info["lying"]], bq[info["lying"]])
+        low = skeleton.geom_lowest_z(bp[info["lying"]], bq[info["lying"]])
         for g in (pelvis, torso):
             assert np.abs(low[:, g] - info["bed_h"]).max() <= CONTACT_TOLERANCE, clip.name
         up = geo.quat_rotate(clip.root_quat[info["lying"]], np.array([0.0, 0.0, 1.0]))
@@ -95,7 +94,7 @@ def test_lying_body_rests_on_the_bed(built: list) -> None:
 
 
 def test_hands_touch_the_box_sides_while_carried(built: list) -> None:
-    hands = [C.BODY_INDEX["right_hand"], C.BODY_INDEX["left_hand"]]
+    hands = [constants.BODY_INDEX["right_hand"], constants.BODY_INDEX["left_hand"]]
     for clip, info, _, bp, _ in built:
         if "held" not in info:
             continue

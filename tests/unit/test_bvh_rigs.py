@@ -13,8 +13,8 @@ from scipy.spatial.transform import Rotation
 from physhsi import geometry as geo
 from physhsi.cli.main import main
 from physhsi.errors import DataError
-from physhsi.humanoid import constants as C
-from physhsi.motion import skeleton as sk
+from physhsi.humanoid import constants
+from physhsi.motion import skeleton
 from physhsi.motion.importers.bvh import import_bvh
 from physhsi.motion.importers.bvh_mapping import name_key, name_side
 from physhsi.motion.importers.retarget import _pelvis_alignment
@@ -36,8 +36,10 @@ class Joint:
 
 def _rest_offsets() -> np.ndarray:
     """Returns our bodies' rest offsets [15, 3] from their parents (z up, m; the pelvis at the origin)."""
-    pos = sk.fk(np.zeros(3), geo.quat_identity(), np.zeros(C.NUM_DOFS))[0]
-    return np.array([pos[b] - pos[C.PARENTS[b]] if b else np.zeros(3) for b in range(C.NUM_BODIES)])
+    pos = skeleton.fk(np.zeros(3), geo.quat_identity(), np.zeros(constants.NUM_DOFS))[0]
+    return np.array(
+        [pos[b] - pos[constants.PARENTS[b]] if b else np.zeros(3) for b in range(constants.NUM_BODIES)]
+    )
 
 
 def rig(names: dict[str, str], extras: dict[str, tuple[str, float]]) -> list[Joint]:
@@ -45,8 +47,8 @@ def rig(names: dict[str, str], extras: dict[str, tuple[str, float]]) -> list[Joi
     it is inserted above, fraction of that joint's offset it takes)} as identity-rotation helper joints."""
     off = _rest_offsets()
     joints: list[Joint] = []
-    for b, body in enumerate(C.BODY_NAMES):
-        parent = None if b == 0 else names[C.BODY_NAMES[C.PARENTS[b]]]
+    for b, body in enumerate(constants.BODY_NAMES):
+        parent = None if b == 0 else names[constants.BODY_NAMES[constants.PARENTS[b]]]
         rest = off[b].copy()
         for extra, (below, frac) in extras.items():
             if below == names[body]:
@@ -61,8 +63,8 @@ def _motion(fps: float = FPS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     limits."""
     t = np.arange(T) / fps
     rng = np.random.default_rng(3)
-    centre = np.clip(0.0, C.DOF_LOWER + 0.35, C.DOF_UPPER - 0.35)
-    dof = centre + 0.3 * np.sin(2 * np.pi * 0.8 * t[:, None] + rng.uniform(0, 6, C.NUM_DOFS))
+    centre = np.clip(0.0, constants.DOF_LOWER + 0.35, constants.DOF_UPPER - 0.35)
+    dof = centre + 0.3 * np.sin(2 * np.pi * 0.8 * t[:, None] + rng.uniform(0, 6, constants.NUM_DOFS))
     yaw = 0.6 + 0.5 * t
     root_quat = geo.quat_mul(
         geo.quat_from_axis_angle(np.array([0, 0, 1.0]), yaw),
@@ -86,7 +88,7 @@ def write_bvh(
     `orders[k % len]` (e.g. 'ZXY'). The root gets a non-zero offset, subtracted from its positions;
     `shout` writes channel names in capitals and a blank line after MOTION, as some exporters do."""
     root_pos, root_quat, dof = _motion(fps)
-    local = sk.dofs_to_local_quats(dof)
+    local = skeleton.dofs_to_local_quats(dof)
     local[:, 0] = root_quat
     root_off = np.array([0.3, -0.1, 0.5])
     children: dict[str | None, list[int]] = {}
@@ -103,7 +105,7 @@ def write_bvh(
         rot = [f"{a}ROTATION" if shout else f"{a}rotation" for a in order]
         chans = ["Xposition", "Yposition", "Zposition", *rot] if k == 0 else rot
         lines.append(f"{pad}{sep}CHANNELS {len(chans)} " + " ".join(chans))
-        q = local[:, C.BODY_INDEX[j.body]] if j.body else geo.quat_identity((T,))
+        q = local[:, constants.BODY_INDEX[j.body]] if j.body else geo.quat_identity((T,))
         if k == 0:
             cols.append((root_pos @ _M) * units - off)
         cols.append(_euler(q, order))
@@ -197,7 +199,7 @@ def test_rig_round_trips_to_the_joint_angles_it_holds(rig_name: str, tmp_path: P
     # Interior frames (the 20 ms smoothing pads the ends): it barely touches a 0.8 Hz motion.
     trim = int(np.ceil(3 * 0.02 * fps)) + 1
     err = np.abs(clip.dof_pos - dof)[trim:-trim]
-    worst = C.DOF_NAMES[int(np.argmax(err.max(axis=0)))]
+    worst = constants.DOF_NAMES[int(np.argmax(err.max(axis=0)))]
     assert err.max() < 0.03, f"{rig_name}: max DoF error {err.max():.3f} rad at {worst}"
     dots = np.abs(np.sum(clip.root_quat * root_quat, axis=-1))
     assert dots.min() > 0.9999
@@ -221,7 +223,7 @@ def test_spine_on_the_hips_maps_the_torso_to_the_chest(tmp_path: Path) -> None:
     assert "mapping preset plain: pelvis=Hips, torso=Chest" in lines[0]
     err = np.abs(clip.dof_pos - dof)[4:-4]
     assert err.max() < 0.03, (
-        f"max DoF error {err.max():.3f} rad at {C.DOF_NAMES[int(np.argmax(err.max(axis=0)))]}"
+        f"max DoF error {err.max():.3f} rad at {constants.DOF_NAMES[int(np.argmax(err.max(axis=0)))]}"
     )
     for c in (clip, forced):  # the pelvis frame: up walks past the zero-length bone to the head
         assert np.abs(np.sum(c.root_quat * root_quat, axis=-1)).min() > 0.9999
@@ -231,13 +233,13 @@ def test_spine_on_the_hips_maps_the_torso_to_the_chest(tmp_path: Path) -> None:
 def test_pelvis_alignment_walks_past_a_zero_length_torso_bone() -> None:
     """A source rest pose = ours turned 30 deg about z, with its torso joint moved onto the pelvis: the
     pelvis alignment is still that turn (the up vector goes to the head), with no numpy warning."""
-    ours = sk.fk(np.zeros(3), geo.quat_identity(), np.zeros(C.NUM_DOFS))[0]
+    ours = skeleton.fk(np.zeros(3), geo.quat_identity(), np.zeros(constants.NUM_DOFS))[0]
     turn = geo.quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.array(np.pi / 6))
     rest = ours @ geo.quat_to_matrix(turn).T
-    rest[C.BODY_INDEX["torso"]] = rest[0]
+    rest[constants.BODY_INDEX["torso"]] = rest[0]
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        q = _pelvis_alignment(rest, ours, dict(C.BODY_INDEX))
+        q = _pelvis_alignment(rest, ours, dict(constants.BODY_INDEX))
     assert abs(float(np.dot(q, turn))) == pytest.approx(1.0, abs=1e-9)
 
 
@@ -254,7 +256,7 @@ def test_mapping_override_wins_and_unknown_joint_is_named(tmp_path: Path) -> Non
 
 
 def test_skeleton_without_limbs_is_refused_in_one_line(tmp_path: Path) -> None:
-    names = {b: b.title().replace("_", "") for b in C.BODY_NAMES}
+    names = {b: b.title().replace("_", "") for b in constants.BODY_NAMES}
     full = rig(names, {})
     keep = {"Pelvis", "Torso", "Head"}
     joints = [j for j in full if j.name in keep]

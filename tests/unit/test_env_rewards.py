@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from physhsi import geometry as geo
-from physhsi.envs import rewards as R
+from physhsi.envs import rewards
 
 DT = 1.0 / 30.0
 
@@ -17,7 +17,7 @@ def _facing(yaw: float) -> np.ndarray:
 
 def _sit(root, prev, yaw=0.0, obj=(5.0, 0.0, 0.0), tar=(5.0, 0.0, 0.55)) -> float:
     return float(
-        R.sit_reward(
+        rewards.sit_reward(
             root_pos=np.array([root], float),
             prev_root_pos=np.array([prev], float),
             root_quat=_facing(yaw),
@@ -47,7 +47,7 @@ def test_sit_far_velocity_term() -> None:
 
 
 def test_far_term_saturates_near_object() -> None:
-    far = R.far_reward(
+    far = rewards.far_reward(
         np.array([[4.6, 0, 0.9]]), np.array([[4.6, 0, 0.9]]), _facing(np.pi), np.array([[5.0, 0, 0]]), DT
     )
     assert far[0] == 1.0
@@ -56,7 +56,7 @@ def test_far_term_saturates_near_object() -> None:
 def _lie(root, head, hip_t=(0.0, 0.0, 0.6), head_t=(0.45, 0.0, 0.6)) -> float:
     root = np.array([root], float)
     return float(
-        R.lie_reward(
+        rewards.lie_reward(
             root_pos=root,
             prev_root_pos=root,
             root_quat=_facing(0.0),
@@ -82,7 +82,7 @@ def _carry(root, prev_root, box, prev_box, hands=None, tar=(6.0, 0.0, 0.15)) -> 
     box = np.array([box], float)
     hands = np.repeat(box[:, None], 2, axis=1) if hands is None else np.array([hands], float)
     return float(
-        R.carry_reward(
+        rewards.carry_reward(
             root_pos=np.array([root], float),
             prev_root_pos=np.array([prev_root], float),
             hand_pos=hands,
@@ -116,10 +116,10 @@ def test_carry_terms() -> None:
 def test_success_tests() -> None:
     p = np.array([[0.0, 0.0, 0.5], [0.0, 0.0, 0.5]])
     t = np.array([[0.0, 0.1, 0.5], [0.0, 0.25, 0.5]])
-    assert R.sit_success(p, t).tolist() == [True, False]
-    assert R.lie_success(p, p, t, t).tolist() == [True, True]
-    assert R.lie_success(p, p + np.array([0, 0, 0.4]), t, t).tolist() == [False, False]
-    assert R.carry_success(p, t).tolist() == [True, False]
+    assert rewards.sit_success(p, t).tolist() == [True, False]
+    assert rewards.lie_success(p, p, t, t).tolist() == [True, True]
+    assert rewards.lie_success(p, p + np.array([0, 0, 0.4]), t, t).tolist() == [False, False]
+    assert rewards.carry_success(p, t).tolist() == [True, False]
 
 
 def test_progress_term_pays_slow_steps_linearly() -> None:
@@ -130,7 +130,7 @@ def test_progress_term_pays_slow_steps_linearly() -> None:
 
     def far(speed: float, weight: float) -> float:
         pos = prev + np.array([[speed * DT, 0, 0]])
-        return float(R.far_reward(pos, prev, _facing(0.0), goal, DT, 1.5, weight)[0])
+        return float(rewards.far_reward(pos, prev, _facing(0.0), goal, DT, 1.5, weight)[0])
 
     paper_gain = far(0.3, 0.0) - far(0.0, 0.0)
     shaped_gain = far(0.3, 1.0) - far(0.0, 1.0)

@@ -10,13 +10,13 @@ from physhsi.config.schema import TaskConfig
 from physhsi.envs import make_env, tasks
 from physhsi.envs.batch import RawBatch
 from physhsi.errors import ConfigError
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 from physhsi.humanoid.kinematics import forward_kinematics
 
 
 def _standing_batch(m: int = 1) -> RawBatch:
     b = RawBatch.zeros(m)
-    b.qpos[:, 2] = C.ROOT_HEIGHT
+    b.qpos[:, 2] = constants.ROOT_HEIGHT
     pos, _ = forward_kinematics(b.qpos[:, 0:3], b.qpos[:, 3:7], b.qpos[:, 7:])
     b.body_pos[:] = pos
     b.elapsed[:] = 5
@@ -41,8 +41,8 @@ def test_episode_lengths() -> None:
 def test_fall_rule_exempts_feet_and_hands_and_first_step() -> None:
     cfg = Config()
     b = _standing_batch(3)
-    b.body_pos[1, C.BODY_INDEX["right_hand"], 2] = 0.05  # a hand on the floor is allowed
-    b.body_pos[2, C.BODY_INDEX["head"], 2] = 0.15  # a head on the floor is a fall
+    b.body_pos[1, constants.BODY_INDEX["right_hand"], 2] = 0.05  # a hand on the floor is allowed
+    b.body_pos[2, constants.BODY_INDEX["head"], 2] = 0.15  # a head on the floor is a fall
     assert tasks.fallen(b, cfg).tolist() == [False, False, True]
     b.elapsed[2] = 1  # never on the first step
     assert not tasks.fallen(b, cfg)[2]
@@ -71,6 +71,6 @@ def test_success_uses_paper_thresholds() -> None:
     b.targets[0, 0] = b.qpos[0, 0:3] + [0.15, 0, 0]
     b.targets[1, 0] = b.qpos[1, 0:3] + [0.25, 0, 0]
     assert tasks.get_task("sit").success(b, cfg).tolist() == [True, False]
-    head = b.body_pos[:, C.HEAD_ID]
+    head = b.body_pos[:, constants.HEAD_ID]
     b.targets[:, 1] = head + np.array([0.0, 0.28, 0.0])
     assert tasks.get_task("lie").success(b, cfg).tolist() == [True, True]

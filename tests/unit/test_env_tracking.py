@@ -2,12 +2,12 @@
 
 import numpy as np
 
-from physhsi import features as F
+from physhsi import features
 from physhsi.envs.tracking import ReferenceTracks, tracking_reward
 
 
 def _features(n: int, seed: int) -> np.ndarray:
-    return np.random.default_rng(seed).normal(0.0, 0.3, (n, F.STATE_DIM)).astype(np.float32)
+    return np.random.default_rng(seed).normal(0.0, 0.3, (n, features.STATE_DIM)).astype(np.float32)
 
 
 def test_identical_states_earn_one_and_errors_earn_less() -> None:
@@ -21,12 +21,12 @@ def test_identical_states_earn_one_and_errors_earn_less() -> None:
 def test_object_features_do_not_count() -> None:
     ref = _features(4, 1)
     moved = ref.copy()
-    moved[:, F.OBJ_POS.start :] += 5.0  # the object is the task's business, not the clip's
+    moved[:, features.OBJ_POS.start :] += 5.0  # the object is the task's business, not the clip's
     assert np.allclose(tracking_reward(moved, ref), 1.0)
 
 
 def test_lookup_follows_the_clip_and_stops_at_its_end() -> None:
-    feats = np.arange(10, dtype=np.float32)[:, None] * np.ones((1, F.STATE_DIM), np.float32)
+    feats = np.arange(10, dtype=np.float32)[:, None] * np.ones((1, features.STATE_DIM), np.float32)
     last = np.array([3] * 4 + [9] * 6)  # clip 0 = frames 0-3, clip 1 = frames 4-9
     tracks = ReferenceTracks(feats, last)
     ref, valid = tracks.lookup(np.array([1, 1, 5, -1]), np.array([2, 3, 4, 0]))

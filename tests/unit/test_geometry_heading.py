@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from physhsi import features as F
+from physhsi import features
 from physhsi import geometry as geo
 
 
@@ -32,9 +32,11 @@ def test_heading_rotation_equals_the_inverse_heading_quaternion() -> None:
     rel = geo.tan_norm(geo.quat_mul(geo.heading_quat_inv(q), q))
     n = len(q)
     zeros3, zeros28 = np.zeros((n, 3)), np.zeros((n, 28))
-    state = F.state_features(zeros3, q, zeros3, zeros3, zeros28, zeros28, np.zeros((n, 4, 3)), zeros3, q)
-    np.testing.assert_allclose(state[:, F.ROOT_ROT], rel, atol=1e-6)  # float32 features
-    np.testing.assert_allclose(state[:, F.OBJ_ROT], rel, atol=1e-6)
+    state = features.state_features(
+        zeros3, q, zeros3, zeros3, zeros28, zeros28, np.zeros((n, 4, 3)), zeros3, q
+    )
+    np.testing.assert_allclose(state[:, features.ROOT_ROT], rel, atol=1e-6)  # float32 features
+    np.testing.assert_allclose(state[:, features.OBJ_ROT], rel, atol=1e-6)
 
 
 def test_a_vertical_x_axis_has_heading_zero() -> None:

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from learner.learner import Learner, adapt_learning_rate, scheduled_log_std
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 from physhsi.models import InferencePolicy, gaussian_logp
 from tests.support.learner_core import ACT, AMP, OBS, demo_sampler, make_fragment, new_learner, tiny_config
 
@@ -80,8 +80,8 @@ def test_learned_std_is_a_trained_parameter() -> None:
 
 
 def test_humanoid_policy_starts_at_the_standing_action() -> None:
-    learner = Learner(tiny_config(), OBS, AMP, demo_sampler, action_dim=C.NUM_DOFS)
+    learner = Learner(tiny_config(), OBS, AMP, demo_sampler, action_dim=constants.NUM_DOFS)
     mean = learner.nets.policy(torch.randn(64, OBS)).detach().numpy()
-    np.testing.assert_allclose(mean, np.tile(C.standing_action(), (64, 1)), atol=0.05)
+    np.testing.assert_allclose(mean, np.tile(constants.standing_action(), (64, 1)), atol=0.05)
     other = Learner(tiny_config(), OBS, AMP, demo_sampler, action_dim=ACT)  # not the humanoid: plain init
     assert float(other.nets.policy.net[-1].weight.detach().abs().max()) > 0.05

@@ -6,8 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from physhsi.humanoid import constants as C
-from physhsi.humanoid import kinematics as K
+from physhsi.humanoid import constants, kinematics
 from physhsi.motion.clip import load_clip
 from physhsi.motion.mirror import dof_mirror, mirror_clip, mirror_points
 
@@ -15,15 +14,18 @@ DATA = Path(__file__).parents[2] / "physhsi/data/motions"
 
 
 def _swap_bodies() -> np.ndarray:
-    names = [n.replace("right_", "@").replace("left_", "right_").replace("@", "left_") for n in C.BODY_NAMES]
-    return np.array([C.BODY_INDEX[n] for n in names])
+    names = [
+        n.replace("right_", "@").replace("left_", "right_").replace("@", "left_")
+        for n in constants.BODY_NAMES
+    ]
+    return np.array([constants.BODY_INDEX[n] for n in names])
 
 
 def test_mirrored_bodies_are_the_reflection_of_the_originals() -> None:
     clip = load_clip(DATA / "walk_amp_humanoid_walk.npz")
     mirrored = mirror_clip(clip)
-    pos, _ = K.forward_kinematics(clip.root_pos, clip.root_quat, clip.dof_pos)
-    mpos, _ = K.forward_kinematics(mirrored.root_pos, mirrored.root_quat, mirrored.dof_pos)
+    pos, _ = kinematics.forward_kinematics(clip.root_pos, clip.root_quat, clip.dof_pos)
+    mpos, _ = kinematics.forward_kinematics(mirrored.root_pos, mirrored.root_quat, mirrored.dof_pos)
     np.testing.assert_allclose(mpos, mirror_points(pos)[:, _swap_bodies()], atol=1e-6)
     assert mirrored.name == clip.name + "_mirrored"
 
@@ -37,8 +39,8 @@ def test_mirroring_twice_is_the_identity_and_keeps_joint_limits() -> None:
     np.testing.assert_allclose(twice.obj.targets, clip.obj.targets)
     perm, sign = dof_mirror()
     # the humanoid is symmetric: each DoF's limits are its counterpart's, reflected
-    lo = np.where(sign > 0, C.DOF_LOWER[perm], -C.DOF_UPPER[perm])
-    np.testing.assert_allclose(lo, C.DOF_LOWER)
+    lo = np.where(sign > 0, constants.DOF_LOWER[perm], -constants.DOF_UPPER[perm])
+    np.testing.assert_allclose(lo, constants.DOF_LOWER)
 
 
 def test_the_seat_stays_under_the_mirrored_hips() -> None:

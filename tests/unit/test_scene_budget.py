@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import trimesh
 
-import physhsi.scene.meshcheck as mc
 from physhsi.errors import DataError
+from physhsi.scene import meshcheck
 from physhsi.scene.importer import import_mesh
 from tests.support.meshes import chair, write
 
@@ -43,31 +43,33 @@ def test_large_polygon_soup_imports_within_the_budget(tmp_path: Path) -> None:
     start = time.process_time()
     obj = import_mesh(path, "chair")
     spent = time.process_time() - start
-    assert spent < mc.IMPORT_BUDGET_S, f"{spent:.1f} CPU s"
+    assert spent < meshcheck.IMPORT_BUDGET_S, f"{spent:.1f} CPU s"
     assert (dict(obj.params)["up"], dict(obj.params)["units"]) == ("+z", "cm")
     assert obj.targets.seat_height == pytest.approx(0.45, abs=0.03)
     assert obj.size[2] == pytest.approx(0.90, abs=0.02)
 
 
-@pytest.mark.parametrize("stage", list(mc.STAGE_HINTS))
+@pytest.mark.parametrize("stage", list(meshcheck.STAGE_HINTS))
 def test_budget_line_names_the_stage_and_its_hint(stage: str) -> None:
-    budget = mc.Budget("sofa.obj", seconds=-1.0)
+    budget = meshcheck.Budget("sofa.obj", seconds=-1.0)
     with pytest.raises(DataError) as err:
         budget.check(stage)
     msg = str(err.value)
-    assert msg == f"sofa.obj: import exceeded its -1 s CPU budget during {stage}; {mc.STAGE_HINTS[stage]}"
-    mc.Budget("sofa.obj").check(stage)  # time left: no error
+    assert (
+        msg == f"sofa.obj: import exceeded its -1 s CPU budget during {stage}; {meshcheck.STAGE_HINTS[stage]}"
+    )
+    meshcheck.Budget("sofa.obj").check(stage)  # time left: no error
 
 
 def test_hints_fit_their_stage() -> None:
-    assert "--up and --units" in mc.STAGE_HINTS["orientation"]
-    assert "decimate" in mc.STAGE_HINTS["loading"]
-    assert "--pitch" in mc.STAGE_HINTS["collision decomposition"]
-    assert "--pitch" not in mc.STAGE_HINTS["orientation"] + mc.STAGE_HINTS["loading"]
+    assert "--up and --units" in meshcheck.STAGE_HINTS["orientation"]
+    assert "decimate" in meshcheck.STAGE_HINTS["loading"]
+    assert "--pitch" in meshcheck.STAGE_HINTS["collision decomposition"]
+    assert "--pitch" not in meshcheck.STAGE_HINTS["orientation"] + meshcheck.STAGE_HINTS["loading"]
 
 
 def test_budget_counts_cpu_not_wall_time() -> None:
-    budget = mc.Budget("x.obj", seconds=0.05)
+    budget = meshcheck.Budget("x.obj", seconds=0.05)
     time.sleep(0.2)  # waiting (a busy machine, a slow disk) costs no CPU time
     budget.check("loading")
     assert budget.left() > 0
@@ -75,13 +77,13 @@ def test_budget_counts_cpu_not_wall_time() -> None:
 
 def test_every_stage_is_checked_in_order(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     stages: list[str] = []
-    original = mc.Budget.check
+    original = meshcheck.Budget.check
 
-    def record(self: mc.Budget, stage: str, hint: str | None = None) -> None:
+    def record(self: meshcheck.Budget, stage: str, hint: str | None = None) -> None:
         stages.append(stage)
         original(self, stage, hint)
 
-    monkeypatch.setattr(mc.Budget, "check", record)
+    monkeypatch.setattr(meshcheck.Budget, "check", record)
     import_mesh(write(chair(), tmp_path / "chair.obj", "+y", 100.0), "chair")
     order = list(dict.fromkeys(stages))
     assert order == ["loading", "orientation", "collision decomposition", "facing", "targets"]
@@ -91,9 +93,12 @@ def test_every_stage_is_checked_in_order(tmp_path: Path, monkeypatch: pytest.Mon
 def test_expired_budget_stops_after_loading_with_its_hint(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(mc.Budget.__init__, "__defaults__", (0.0,))
+    monkeypatch.setattr(meshcheck.Budget.__init__, "__defaults__", (0.0,))
     path = write(chair(), tmp_path / "chair.obj", "+z", 1.0)
     with pytest.raises(DataError) as err:
         import_mesh(path, "chair")
     msg = str(err.value)
-    assert msg == f"{path}: import exceeded its 0 s CPU budget during loading; {mc.STAGE_HINTS['loading']}"
+    assert (
+        msg
+        == f"{path}: import exceeded its 0 s CPU budget during loading; {meshcheck.STAGE_HINTS['loading']}"
+    )

@@ -128,10 +128,10 @@ def test_broken_meshes_fail_in_one_line_naming_the_file(case: str, match: str, t
 
 
 def test_time_budget_stops_with_a_clear_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import physhsi.scene.meshcheck as mc
+    from physhsi.scene import meshcheck
 
-    monkeypatch.setattr(mc, "IMPORT_BUDGET_S", 0.0)
-    monkeypatch.setattr(mc.Budget.__init__, "__defaults__", (0.0,))
+    monkeypatch.setattr(meshcheck, "IMPORT_BUDGET_S", 0.0)
+    monkeypatch.setattr(meshcheck.Budget.__init__, "__defaults__", (0.0,))
     path = write(chair(), tmp_path / "chair.obj", "+z", 1.0)
     with pytest.raises(DataError, match=r"chair\.obj: import exceeded its 0 s CPU budget during loading; "):
         import_mesh(path, "chair")

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from learner.service.status.trends import HISTORY_POINTS, EpisodeWindow, EvalResult, HistoryRing, eval_section
-from physhsi import metric_keys as mk
+from physhsi import metric_keys
 
 _KEEP_SECONDS = 60.0
 
@@ -237,7 +237,7 @@ class StatusTracker:
 
 def _pick(metrics: dict[str, float], key: str) -> float | None:
     """Returns metrics[key] (or its older name, `UPDATE_ALIASES`) as float; None where neither is there."""
-    for name in (key, mk.UPDATE_ALIASES.get(key)):
+    for name in (key, metric_keys.UPDATE_ALIASES.get(key)):
         if name is not None and name in metrics:
             return float(metrics[name])
     return None
@@ -249,7 +249,7 @@ def _from_update(last: dict[str, float]) -> dict[str, dict[str, float | None]]:
     {section: {field: value or None where the last update did not report it}}.
     """
     sections: dict[str, dict[str, float | None]] = {}
-    for key, path in mk.FROM_UPDATE.items():
+    for key, path in metric_keys.FROM_UPDATE.items():
         section, name = path.split(".")
         sections.setdefault(section, {})[name] = _pick(last, key)
     return sections
@@ -278,7 +278,7 @@ def progress_sections(tracker: StatusTracker) -> dict[str, Any]:
 # The `episodes` fields of a history point (the window's success rate and the last update's fields).
 _HISTORY_EPISODES = (
     "success_rate",
-    *(path.split(".")[1] for path in mk.FROM_UPDATE.values() if path.startswith("episodes.")),
+    *(path.split(".")[1] for path in metric_keys.FROM_UPDATE.values() if path.startswith("episodes.")),
 )
 
 

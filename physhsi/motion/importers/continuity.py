@@ -14,16 +14,16 @@ from __future__ import annotations
 import numpy as np
 
 from physhsi import geometry as geo
-from physhsi.humanoid import constants as C
-from physhsi.motion import skeleton as sk
+from physhsi.humanoid import constants
+from physhsi.motion import skeleton
 
 LOCK_COS = 0.3  # |cos b| below which a and c are refined by damped least squares (b within ~17 deg of 90)
 DAMPING = 3e-2  # rad^2 weight of |e - e_prev|^2 against the squared rotation error (rad^2)
 SMOOTH_SIGMA_S = 0.02  # s, Gaussian smoothing of retargeted DoFs (mocap twist / marker glitches)
 _TWO_PI = 2.0 * np.pi
 _Z = np.array([0.0, 0.0, 1.0])
-_SPHERES = [j for j in C.JOINTS if j.kind == "sphere"]
-_HINGES = [j for j in C.JOINTS if j.kind == "hinge"]
+_SPHERES = [j for j in constants.JOINTS if j.kind == "sphere"]
+_HINGES = [j for j in constants.JOINTS if j.kind == "hinge"]
 
 
 def continuous_quats(quat: np.ndarray) -> np.ndarray:
@@ -96,20 +96,20 @@ def continuous_dofs(local_quat: np.ndarray, clip_limits: bool = True) -> np.ndar
     (whose branch is chosen inside the joint limits), elbows and knees as their unwrapped swing angle about
     y. With `clip_limits`, the angles are clipped to DOF_LOWER / DOF_UPPER after the tracking."""
     local_quat = np.asarray(local_quat, dtype=np.float64)
-    dof = sk.local_quats_to_dofs(local_quat, clip_limits=False)  # per-frame; frame 0 seeds the tracking
-    bodies = [C.BODY_INDEX[j.body] for j in _SPHERES]
+    dof = skeleton.local_quats_to_dofs(local_quat, clip_limits=False)  # per-frame; frame 0 seeds the tracking
+    bodies = [constants.BODY_INDEX[j.body] for j in _SPHERES]
     q = local_quat[:, bodies]
     first = np.stack([dof[0, j.dofs] for j in _SPHERES])
-    lo = np.stack([C.DOF_LOWER[j.dofs] for j in _SPHERES])
-    hi = np.stack([C.DOF_UPPER[j.dofs] for j in _SPHERES])
+    lo = np.stack([constants.DOF_LOWER[j.dofs] for j in _SPHERES])
+    hi = np.stack([constants.DOF_UPPER[j.dofs] for j in _SPHERES])
     euler = _track_sphere(q, first, lo, hi)
     for i, j in enumerate(_SPHERES):
         dof[:, j.dofs] = euler[:, i]
     for j in _HINGES:
-        d = geo.quat_rotate(local_quat[:, C.BODY_INDEX[j.body]], -_Z)
+        d = geo.quat_rotate(local_quat[:, constants.BODY_INDEX[j.body]], -_Z)
         dof[:, j.dofs.start] = np.unwrap(np.arctan2(-d[:, 0], -d[:, 2]))
     if clip_limits:
-        dof = np.clip(dof, C.DOF_LOWER, C.DOF_UPPER)
+        dof = np.clip(dof, constants.DOF_LOWER, constants.DOF_UPPER)
     return dof
 
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from physhsi import geometry as geo
 from physhsi.errors import DataError
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 from physhsi.motion.clip import MotionClip
 from physhsi.motion.importers.continuity import continuous_dofs, continuous_quats
 from physhsi.motion.importers.retarget import put_on_floor
@@ -54,9 +54,9 @@ def import_deepmimic(path: str | Path, name: str | None = None) -> MotionClip:
         raise DataError(f"{path}: frame 0 dt must be > 0, got {dt}")
     mq = geo.matrix_to_quat(_M)
     t = frames.shape[0]
-    local = geo.quat_identity((t, C.NUM_BODIES))
+    local = geo.quat_identity((t, constants.NUM_BODIES))
     for body, col, width in _LAYOUT:
-        b = C.BODY_INDEX[body]
+        b = constants.BODY_INDEX[body]
         if width == 4:
             q = geo.quat_normalize(frames[:, col : col + 4])
             local[:, b] = geo.quat_mul(geo.quat_mul(mq, q), geo.quat_conj(mq))

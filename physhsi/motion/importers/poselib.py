@@ -16,7 +16,7 @@ import numpy as np
 
 from physhsi import geometry as geo
 from physhsi.errors import DataError
-from physhsi.humanoid import constants as C
+from physhsi.humanoid import constants
 from physhsi.motion.clip import MotionClip
 from physhsi.motion.importers.continuity import continuous_dofs, continuous_quats
 from physhsi.motion.importers.retarget import SourceMotion, retarget
@@ -90,11 +90,11 @@ def import_poselib(
     src = read_poselib(path)
     name = name or Path(path).stem
     if mapping is None:
-        if set(C.BODY_NAMES) - set(src.names):
+        if set(constants.BODY_NAMES) - set(src.names):
             raise DataError(
                 f"{path}: skeleton is not the AMP humanoid ({len(src.names)} nodes); pass --mapping"
             )
-        order = [src.names.index(b) for b in C.BODY_NAMES]
+        order = [src.names.index(b) for b in constants.BODY_NAMES]
         local = src.local_quat[:, order]
         return MotionClip(
             name=name,

@@ -23,8 +23,8 @@ import yaml
 
 from physhsi import geometry as geo
 from physhsi.errors import DataError
-from physhsi.humanoid import constants as C
-from physhsi.motion import skeleton as sk
+from physhsi.humanoid import constants
+from physhsi.motion import skeleton
 from physhsi.motion.clip import MotionClip
 from physhsi.motion.importers.continuity import continuous_dofs, continuous_quats, smooth
 
@@ -53,12 +53,14 @@ class SourceMotion:
 
     def world(self) -> tuple[np.ndarray, np.ndarray]:
         """Returns world joint positions [T, J, 3] and rotations [T, J, 4]."""
-        return sk.chain_fk(self.root_pos, self.local_quat[:, 0], self.local_quat, self.offsets, self.parents)
+        return skeleton.chain_fk(
+            self.root_pos, self.local_quat[:, 0], self.local_quat, self.offsets, self.parents
+        )
 
     def rest_world(self) -> np.ndarray:
         """Returns rest-pose joint positions [J, 3] with the root at the origin."""
         ident = geo.quat_identity((len(self.names),))
-        return sk.chain_fk(np.zeros(3), ident[0], ident, self.offsets, self.parents)[0]
+        return skeleton.chain_fk(np.zeros(3), ident[0], ident, self.offsets, self.parents)[0]
 
 
 def load_mapping(path: str | Path) -> dict[str, str]:
@@ -83,8 +85,10 @@ def load_mapping(path: str | Path) -> dict[str, str]:
 def validate_mapping(mapping: dict[str, str], where: str) -> dict[str, str]:
     """Returns `mapping` if every key is one of our body names and the pelvis is mapped; else DataError."""
     for body in mapping:
-        if body not in C.BODY_INDEX:
-            raise DataError(f"{where}: unknown joint name '{body}' (our bodies: {', '.join(C.BODY_NAMES)})")
+        if body not in constants.BODY_INDEX:
+            raise DataError(
+                f"{where}: unknown joint name '{body}' (our bodies: {', '.join(constants.BODY_NAMES)})"
+            )
     if "pelvis" not in mapping:
         raise DataError(f"{where}: the mapping must map 'pelvis' to the source root")
     return dict(mapping)
@@ -127,10 +131,12 @@ def _pelvis_alignment(rest: np.ndarray, ours: np.ndarray, idx: dict[str, int]) -
     if not {"left_thigh", "right_thigh"} <= idx.keys():
         return geo.quat_identity()
     src_left = np.cross(rest[idx["left_thigh"]] - rest[idx["right_thigh"]], [0, 0, 1.0])
-    our_left = np.cross(ours[C.BODY_INDEX["left_thigh"]] - ours[C.BODY_INDEX["right_thigh"]], [0, 0, 1.0])
+    our_left = np.cross(
+        ours[constants.BODY_INDEX["left_thigh"]] - ours[constants.BODY_INDEX["right_thigh"]], [0, 0, 1.0]
+    )
     for body in (b for b in _UP_BODIES if b in idx):
         src_f = _frame(src_left, rest[idx[body]] - rest[idx["pelvis"]])
-        our_f = _frame(our_left, ours[C.BODY_INDEX[body]] - ours[0])
+        our_f = _frame(our_left, ours[constants.BODY_INDEX[body]] - ours[0])
         if src_f is not None and our_f is not None:
             return geo.matrix_to_quat(src_f @ our_f.T)
     return geo.quat_identity()
@@ -140,21 +146,27 @@ def _alignments(src: SourceMotion, mapping: dict[str, str]) -> np.ndarray:
     """Returns A [15, 4]: for each of our bodies, the world rotation of its rest frame that makes its
     bone point like the source's rest bone (identity-parented chain not required)."""
     rest = src.rest_world()
-    ours = sk.fk(np.zeros(3), geo.quat_identity(), np.zeros(C.NUM_DOFS))[0]
+    ours = skeleton.fk(np.zeros(3), geo.quat_identity(), np.zeros(constants.NUM_DOFS))[0]
     idx = {b: src.index(s, "mapping") for b, s in mapping.items()}
-    out = geo.quat_identity((C.NUM_BODIES,))
+    out = geo.quat_identity((constants.NUM_BODIES,))
     out[0] = _pelvis_alignment(rest, ours, idx)
-    for b in range(1, C.NUM_BODIES):
-        name = C.BODY_NAMES[b]
-        kids = [k for k in range(C.NUM_BODIES) if C.PARENTS[k] == b and C.BODY_NAMES[k] in idx]
+    for b in range(1, constants.NUM_BODIES):
+        name = constants.BODY_NAMES[b]
+        kids = [
+            k
+            for k in range(constants.NUM_BODIES)
+            if constants.PARENTS[k] == b and constants.BODY_NAMES[k] in idx
+        ]
         if name in idx and kids:
             k = kids[0]
-            src_dir = rest[idx[C.BODY_NAMES[k]]] - rest[idx[name]]
+            src_dir = rest[idx[constants.BODY_NAMES[k]]] - rest[idx[name]]
             our_dir = ours[k] - ours[b]
             if np.linalg.norm(src_dir) > MIN_BONE:
                 out[b] = _arc(our_dir, src_dir)
                 continue
-        out[b] = out[C.PARENTS[b]]  # leaves (hands, feet, head) and unmapped bodies follow their parent
+        out[b] = out[
+            constants.PARENTS[b]
+        ]  # leaves (hands, feet, head) and unmapped bodies follow their parent
     return out
 
 
@@ -171,22 +183,24 @@ def retarget(src: SourceMotion, mapping: dict[str, str], name: str) -> MotionCli
     mapping = validate_mapping(mapping, "mapping")
     align = _alignments(src, mapping)
     s_pos, s_rot = src.world()
-    s_rest_rot = sk.chain_fk(
+    s_rest_rot = skeleton.chain_fk(
         np.zeros(3), geo.quat_identity(), geo.quat_identity((len(src.names),)), src.offsets, src.parents
     )[1]
     t = src.root_pos.shape[0]
-    glob = np.zeros((t, C.NUM_BODIES, 4))
-    for b, body in enumerate(C.BODY_NAMES):
+    glob = np.zeros((t, constants.NUM_BODIES, 4))
+    for b, body in enumerate(constants.BODY_NAMES):
         if body in mapping:
             j = src.index(mapping[body])
             delta = geo.quat_mul(s_rot[:, j], geo.quat_conj(s_rest_rot[j]))
             glob[:, b] = geo.quat_mul(delta, align[b])
         else:  # unmapped: keep the parent's world rotation (zero local rotation)
-            glob[:, b] = glob[:, C.PARENTS[b]] if b else geo.quat_identity((t,))
+            glob[:, b] = glob[:, constants.PARENTS[b]] if b else geo.quat_identity((t,))
     local = glob.copy()
-    for b in range(1, C.NUM_BODIES):
-        local[:, b] = geo.quat_mul(geo.quat_conj(glob[:, C.PARENTS[b]]), glob[:, b])
-    dof = np.clip(smooth(continuous_dofs(local, clip_limits=False), src.fps), C.DOF_LOWER, C.DOF_UPPER)
+    for b in range(1, constants.NUM_BODIES):
+        local[:, b] = geo.quat_mul(geo.quat_conj(glob[:, constants.PARENTS[b]]), glob[:, b])
+    dof = np.clip(
+        smooth(continuous_dofs(local, clip_limits=False), src.fps), constants.DOF_LOWER, constants.DOF_UPPER
+    )
     root_pos = s_pos[:, src.index(mapping["pelvis"])]
     scale = _leg_ratio(src, mapping)
     clip = MotionClip(
@@ -202,14 +216,14 @@ def retarget(src: SourceMotion, mapping: dict[str, str], name: str) -> MotionCli
 
 def _leg_ratio(src: SourceMotion, mapping: dict[str, str]) -> float:
     """Returns our leg length / the source's (both legs averaged), or 1 if the legs are not mapped."""
-    ours = sk.fk(np.zeros(3), geo.quat_identity(), np.zeros(C.NUM_DOFS))[0]
+    ours = skeleton.fk(np.zeros(3), geo.quat_identity(), np.zeros(constants.NUM_DOFS))[0]
     rest = src.rest_world()
     ratios = []
     for side in ("left", "right"):
         names = [f"{side}_thigh", f"{side}_shin", f"{side}_foot"]
         if all(n in mapping for n in names):
             s = leg_length(rest, *[src.index(mapping[n]) for n in names])
-            o = leg_length(ours, *[C.BODY_INDEX[n] for n in names])
+            o = leg_length(ours, *[constants.BODY_INDEX[n] for n in names])
             if s > 1e-6:
                 ratios.append(o / s)
     return float(np.mean(ratios)) if ratios else 1.0
@@ -218,8 +232,8 @@ def _leg_ratio(src: SourceMotion, mapping: dict[str, str]) -> float:
 def put_on_floor(clip: MotionClip, quantile: float = 0.05) -> MotionClip:
     """Returns `clip` shifted vertically so that its feet rest on the floor: the `quantile` of the per-frame
     lowest foot-box corner becomes FLOOR_CLEARANCE (robust to jumps and single bad frames)."""
-    pos, quat = sk.fk(clip.root_pos, clip.root_quat, clip.dof_pos)
-    low = sk.foot_sole_z(pos, quat).min(axis=-1)
+    pos, quat = skeleton.fk(clip.root_pos, clip.root_quat, clip.dof_pos)
+    low = skeleton.foot_sole_z(pos, quat).min(axis=-1)
     shift = FLOOR_CLEARANCE - float(np.quantile(low, quantile))
     root = clip.root_pos.copy()
     root[:, 2] += shift
