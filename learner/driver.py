@@ -294,7 +294,7 @@ def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) 
     from physhsi.run.reaper import stop_reaper
 
     _preflight(cfg, opts)
-    warm_up()  # compiles the env kernels once here, not in every actor at the same time
+    warm_up((cfg.task.name,))  # compiles the run's env kernels once here, not in every actor at once
     if opts.learner and opts.eval_every_s:  # said once, up front
         print(REMOTE_EVAL_WARNING.format(learner=opts.learner), file=sys.stderr, flush=True)
     stop = stop or threading.Event()

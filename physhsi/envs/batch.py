@@ -8,7 +8,7 @@ all M rows at once from these arrays (see `physhsi.envs.tasks`).
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -54,11 +54,6 @@ class RawBatch:
         """Returns a deep copy (no shared memory)."""
         return copy.deepcopy(self)
 
-    def copy_into(self, other: RawBatch) -> None:
-        """Copies every array of this batch into `other` (same M) without allocating."""
-        for name in _FIELDS:
-            np.copyto(getattr(other, name), getattr(self, name))
-
     # Derived quantities, batched.
     @property
     def root_pos(self) -> np.ndarray:
@@ -69,12 +64,6 @@ class RawBatch:
     def root_quat(self) -> np.ndarray:
         """Returns root orientations [M, 4] wxyz."""
         return self.qpos[:, 3:7]
-
-    def root_angvel_world(self) -> np.ndarray:
-        """Returns root angular velocities [M, 3] in the world frame (rad/s)."""
-        out = np.empty((len(self.qpos), 3))
-        kernels.rotate_rows(out, self.root_quat, self.qvel[:, 3:6])
-        return out
 
     def obj_velocities_world(self) -> tuple[np.ndarray, np.ndarray]:
         """Returns the object's (linear [M,3] m/s, angular [M,3] rad/s) world velocities."""
@@ -103,6 +92,3 @@ class RawBatch:
     def state_into(self, out: np.ndarray) -> None:
         """Writes the 114-D state features of every row into out[:, :114] (out [M, >=114], float32)."""
         kernels.raw_state(out, self.qpos, self.qvel, self.body_pos, self.obj_pos, self.obj_quat)
-
-
-_FIELDS = tuple(f.name for f in fields(RawBatch))

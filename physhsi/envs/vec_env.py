@@ -156,7 +156,8 @@ class VecEnv:
             self.ref_frame[i] = core.ref_frame
         self.raw.elapsed[idx] = 0
         self._views.gather(self.raw, idx)
-        obs = self._observe(_take(self.raw, idx))
+        sub = _take(self.raw, idx)
+        obs = self._evaluate(sub, sub)[0]  # the step's own observation pass (reward and flags unused)
         self.obs[idx] = obs
         state = obs[:, : features.STATE_DIM]
         for k, i in enumerate(idx):
@@ -184,17 +185,10 @@ class VecEnv:
         else:
             self._pairs[i] = (core.model, core.data)
 
-    def _observe(self, b: RawBatch) -> np.ndarray:
-        """Returns observations [n, Do] float32 = [state ‖ goal] of the rows of `b`, clipped to +-FEATURE_LIMIT."""
-        obs = np.empty((len(b.qpos), self.obs_dim), np.float32)
-        b.state_into(obs)
-        self.task.goal(b, obs[:, features.STATE_DIM :])
-        return np.clip(obs, -features.FEATURE_LIMIT, features.FEATURE_LIMIT, out=obs)
-
     def _evaluate(self, b: RawBatch, prev: RawBatch) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Returns (obs [M, Do] float32 clipped, task reward [M] float32, success [M], failed [M]: fallen or
         blown up) of the step from `prev` to `b`, in one compiled pass (`step_kernel.evaluate`)."""
-        m, cfg = self.num_envs, self.cfg
+        m, cfg = len(b.qpos), self.cfg
         obs, reward = np.empty((m, self.obs_dim), np.float32), np.empty(m, np.float32)
         success, failed = np.empty(m, bool), np.empty(m, bool)
         evaluate(

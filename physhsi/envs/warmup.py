@@ -16,14 +16,14 @@ from physhsi.config import Config
 from physhsi.humanoid import constants
 
 
-def warm_up() -> float:
-    """Steps a 2-env vector env of each task family with float32 and float64 actions (every compiled
-    signature the env uses); returns the seconds it took."""
+def warm_up(tasks: tuple[str, ...] = ("sit", "lie", "carry")) -> float:
+    """Steps a 2-env vector env of each of `tasks` (default: every task family) with float32 and float64
+    actions (every compiled signature those envs use); returns the seconds it took."""
     from physhsi.envs.factory import make_vec_env
 
     t0 = time.perf_counter()
     cfg = Config()
-    for task in ("sit", "lie", "carry"):
+    for task in tasks:
         env = make_vec_env(task, cfg, num_envs=2, seed=0)
         env.reset()
         for dtype in (np.float32, np.float64):
