@@ -27,7 +27,7 @@ pytest: setup
 lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
-	$(BIN)/mypy $(wildcard physhsi learner actors transport) $(wildcard bench/*.py)
+	$(BIN)/mypy $(wildcard physhsi learner actors transport launch) $(wildcard bench/*.py)
 
 format: setup
 	$(BIN)/ruff format .

@@ -3,7 +3,7 @@
     .venv/bin/python bench/e2e_throughput.py [--quick] [--seconds S] [--config configs/demo.yaml]
 
 Real processes: a local Ray cluster started by this script, `actors.ray_actor.RolloutActor` processes kept
-by `actors.pool.ActorPool` (what `learner.driver.train` runs), and the learner service (gRPC on loopback,
+by `actors.pool.ActorPool` (what `launch.driver.train` runs), and the learner service (gRPC on loopback,
 ingest pipeline, training thread) in this process, as in `physhsi train`. Two learner cores:
 
 * `sink`  - collection only: `learner.service.core_factory.sink_core` (re-versions fixed weights, never trains);

@@ -219,8 +219,9 @@ def check_style(checkpoint: str, envs: int = 16) -> dict[str, dict[str, float]]:
     """Returns, for a full learner checkpoint's deterministic policy and for the standing action, the
     steps survived from default starts and the style reward per step its discriminator gives, plus the
     discounted return (gamma of the checkpoint's config) of that reward over the survived steps."""
-    from learner.checkpoint import checkpoint_config, load_learner, read_checkpoint
+    from learner.checkpoint import load_learner
     from physhsi.models import InferencePolicy
+    from physhsi.run.checkpoint_file import checkpoint_config, read_checkpoint
 
     cfg = checkpoint_config(read_checkpoint(checkpoint), checkpoint)
     learner = load_learner(checkpoint, demo_sampler(cfg))

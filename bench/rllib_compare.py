@@ -7,7 +7,7 @@ RLlib 2.58 needs gymnasium 1.2.2 (physhsi pins 1.3.0), so it lives in `.venv-rll
 venv, runs our side in-process and the RLlib side as a subprocess of `.venv-rllib/bin/python` (the same
 file with `--side rllib`), and prints both env samples/s and the ratio.
 
-* ours: `learner.driver.train` (local Ray, `actors.num_actors` actors x `envs_per_actor` envs, horizon T,
+* ours: `launch.driver.train` (local Ray, `actors.num_actors` actors x `envs_per_actor` envs, horizon T,
   PPO + AMP discriminator learner) for a fixed wall time; the rate is samples trained per second between
   the first finished update and the end, read from the run's metrics.csv.
 * RLlib: PPO with num_env_runners = num_actors, num_envs_per_env_runner = envs_per_actor,
@@ -191,8 +191,8 @@ def _rllib_env(cfg_path: str, worker: int, vector: int) -> Any:
 
 
 def ours(cfg: Config, seconds: float) -> dict[str, float]:
-    """Runs `learner.driver.train` for warm-up + `seconds`; returns samples trained/received per second."""
-    from learner.driver import TrainOptions, train
+    """Runs `launch.driver.train` for warm-up + `seconds`; returns samples trained/received per second."""
+    from launch.driver import TrainOptions, train
 
     run_dir = Path(tempfile.mkdtemp(prefix="rllib_cmp_ours_"))
     cfg = dataclasses.replace(

@@ -1,6 +1,6 @@
 """`physhsi view`'s simulation side: one evaluation episode at a time, driven by a policy, steered by keys.
 
-The window itself is MuJoCo's native viewer (`mujoco.viewer.launch_passive`, see physhsi/cli/view_cmd.py);
+The window itself is MuJoCo's native viewer (`mujoco.viewer.launch_passive`, see launch/cli/view_cmd.py);
 this module holds everything that does not need a display, so it is tested headless. Keys arrive on the
 viewer's UI thread and are queued; the stepping thread applies them under the viewer lock.
 

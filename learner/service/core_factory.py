@@ -48,7 +48,8 @@ def sink_core(cfg: Config, obs_dim: int, seed: int = 0) -> SinkCore:
 
 def checkpointer_for(run_dir: str | Path, keep: int) -> Checkpointer:
     """Returns a checkpointer writing `run_dir/checkpoints/ckpt_<update>.pt` and keeping the newest `keep`."""
-    from learner.checkpoint import checkpoint_path, prune_checkpoints, save_checkpoint
+    from learner.checkpoint import save_checkpoint
+    from physhsi.run.checkpoint_file import checkpoint_path, prune_checkpoints
 
     def write(core: Any, update: int) -> str:
         path = save_checkpoint(core, checkpoint_path(run_dir, int(getattr(core, "version", update))))
@@ -74,9 +75,10 @@ def warm_start(cfg: Config, core: Any) -> None:
 
 def learner_core(cfg: Config, obs_dim: int, amp_dim: int, resume: bool) -> tuple[Any, Checkpointer]:
     """Returns (Learner, checkpointer); with `resume` the newest checkpoint in cfg.learner.run_dir is loaded."""
-    from learner.checkpoint import load_newest_learner, remove_orphan_temps
+    from learner.checkpoint import load_newest_learner
     from learner.learner import Learner
     from physhsi.envs import demo_sampler
+    from physhsi.run.checkpoint_file import remove_orphan_temps
 
     sampler = demo_sampler(cfg)
     run_dir = cfg.learner.run_dir

@@ -4,7 +4,7 @@ A learner checkpoint (`learner.checkpoint`) stores `Learner.state_dict()`, whose
 `Networks.state_dict()`: the policy's tensors are the keys under `policy.` (`policy.net.0.weight`,
 `policy.obs_norm.mean`, `policy.log_std`, ...). Stripping that prefix gives exactly the arrays of a
 `PolicyState`, which `InferencePolicy.from_state` rebuilds. The file is read with
-`torch.load(weights_only=True)` (via `learner.checkpoint.read_checkpoint`), so nothing is unpickled.
+`torch.load(weights_only=True)` (via `physhsi.run.checkpoint_file.read_checkpoint`), so nothing is unpickled.
 """
 
 from __future__ import annotations
@@ -60,8 +60,8 @@ def load_policy(path: str | Path) -> LoadedPolicy:
 
     Raises DataError (missing, torn or foreign file; missing fields) or ConfigError (bad stored config).
     """
-    # learner.checkpoint owns the file format (magic string, weights_only load, field checks).
-    from learner.checkpoint import checkpoint_config, read_checkpoint
+    # physhsi.run.checkpoint_file owns the file format (magic string, weights_only load, field checks).
+    from physhsi.run.checkpoint_file import checkpoint_config, read_checkpoint
 
     payload = read_checkpoint(path)
     return LoadedPolicy(policy_state_from_payload(payload, path), checkpoint_config(payload, path), str(path))

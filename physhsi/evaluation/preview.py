@@ -1,6 +1,6 @@
 """A cheap live preview of a policy: a few evaluation trials rendered offscreen, tiled, as an animated WebP.
 
-Made by the periodic evaluation (`learner.periodic_eval`) in its own thread, never on the rollout actors,
+Made by the periodic evaluation (`launch.periodic_eval`) in its own thread, never on the rollout actors,
 so it only has to be cheap enough not to starve training: small tiles (160 x 120 px), few frames (10 fps,
 a few seconds) and one offscreen renderer per scene model. The scene's marker spheres show the task
 target (green: sit / hip / box target, magenta: lie head); a tile's border turns green once its episode

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from learner.driver import TrainOptions
+from launch.driver import TrainOptions
 from physhsi.config import load_config
 from tests.integration.test_dashboard import _browse, _get
 from tests.support.train_support import TrainThread, wait_for

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from learner.driver import TrainOptions, train
+from launch.driver import TrainOptions, train
 from physhsi.config import load_config
 from tests.integration.test_dashboard_preview import ray_tmp  # noqa: F401  (a fixture)
 

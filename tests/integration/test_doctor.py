@@ -2,7 +2,7 @@
 
 import pytest
 
-from physhsi.cli.main import main
+from launch.cli.main import main
 
 
 def test_doctor_passes_on_a_complete_install(capsys: pytest.CaptureFixture[str]) -> None:

@@ -7,7 +7,7 @@ from pathlib import Path
 import imageio.v3 as iio
 import numpy as np
 
-from physhsi.cli.main import main
+from launch.cli.main import main
 
 
 def test_render_random_policy_video(tmp_path: Path) -> None:

@@ -10,7 +10,7 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from physhsi.cli.main import main
+from launch.cli.main import main
 from tests.support.eval_support import TINY, make_checkpoint
 
 KEYS = ("success_rate", "execution_time_s", "precision_m", "trials")

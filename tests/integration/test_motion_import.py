@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from launch.cli.main import main
 from physhsi import geometry as geo
-from physhsi.cli.main import main
 from physhsi.humanoid import constants
 from physhsi.humanoid.kinematics import forward_kinematics
 from physhsi.motion import skeleton

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from physhsi.cli.main import main
+from launch.cli.main import main
 from physhsi.motion.clip import save_clip
 from physhsi.motion.synth import carry, idle
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageSequence
 
-from learner.periodic_eval import PeriodicEval
+from launch.periodic_eval import PeriodicEval
 from learner.service.previews import PreviewStore
 from learner.service.status_http import StatusHTTPServer
 from physhsi.evaluation.policy_io import load_policy

@@ -115,7 +115,7 @@ def _train(root: Path, marker: str) -> subprocess.Popen[bytes]:
         "PYTHONPATH": os.pathsep.join([str(Path.cwd()), os.environ.get("PYTHONPATH", "")]),
         "MUJOCO_GL": os.environ.get("MUJOCO_GL", "osmesa"),
     }
-    cmd = [sys.executable, "-m", "physhsi.cli.main", "train", "--config", str(Path.cwd() / "configs/smoke.yaml"),
+    cmd = [sys.executable, "-m", "launch.cli.main", "train", "--config", str(Path.cwd() / "configs/smoke.yaml"),
            "--run-dir", str(root / "run"), "--duration", "10m", "--progress-every", "60"]  # fmt: skip
     with open(root / "train.log", "wb") as log:  # the child keeps its own descriptor
         return subprocess.Popen(

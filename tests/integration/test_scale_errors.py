@@ -7,10 +7,10 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
+from launch.cli.main import main
 from learner.service.server import LearnerService
 from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays
-from physhsi.cli.main import main
 from tests.support.service_options import service_options
 
 TOKEN = "right-token"

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from physhsi.cli.main import main
+from launch.cli.main import main
 from physhsi.scene.families import FAMILIES, family_objects
 from physhsi.scene.importer import import_mesh
 from physhsi.scene.io import load_object

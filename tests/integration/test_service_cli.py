@@ -27,7 +27,7 @@ LINE = re.compile(r"learner listening grpc=(\S+):(\d+) status=(\S+):(\d+)")
 
 
 def _cmd(repo_root: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "physhsi.cli.main", "learner", "--config", str(repo_root / "configs/smoke.yaml"),
+    return [sys.executable, "-m", "launch.cli.main", "learner", "--config", str(repo_root / "configs/smoke.yaml"),
             "--core", "sink", "--obs-dim", str(OBS), "--amp-dim", str(AMP), "--grpc-port", "0", "--status-port", "0",
             *extra]  # fmt: skip
 
@@ -103,7 +103,7 @@ def test_learner_command_runs_the_periodic_eval_and_its_preview(repo_root: Path,
     """The cluster case: `physhsi learner --eval-every` (what docker compose runs) evaluates its own
     checkpoints in a thread and serves the preview on its status port, with no `physhsi train` around."""
     obs_dim, amp_dim = resolve_dims(load_config(repo_root / "configs/smoke.yaml"))
-    cmd = [sys.executable, "-m", "physhsi.cli.main", "learner", "--config", str(repo_root / "configs/smoke.yaml"),
+    cmd = [sys.executable, "-m", "launch.cli.main", "learner", "--config", str(repo_root / "configs/smoke.yaml"),
            "--grpc-port", "0", "--status-port", "0", "--run-dir", str(tmp_path), "--eval-every", "1s",
            "--eval-trials", "2"]  # fmt: skip
     env = {**os.environ, "PHYSHSI_TOKEN": "tok", "MUJOCO_GL": "osmesa"}

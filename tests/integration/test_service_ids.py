@@ -17,11 +17,11 @@ import grpc
 import numpy as np
 import pytest
 
+from launch.cli.main import main as cli_main
 from learner.service.server import LearnerService
 from learner.service.sink_learner import SinkCore
 from learner.service.status_http import StatusHTTPServer
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
-from physhsi.cli.main import main as cli_main
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
 from tests.support.redis_server import RedisServer, redis_server  # noqa: F401  (fixture)
 from tests.support.service_options import service_options

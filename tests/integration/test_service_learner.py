@@ -8,13 +8,13 @@ from pathlib import Path
 
 import numpy as np
 
-from learner.checkpoint import list_checkpoints, read_checkpoint
 from learner.learner import Learner
 from learner.service.core_factory import checkpointer_for
 from learner.service.server import LearnerService
 from learner.service.synthetic import synthetic_fragment
 from physhsi.config import load_config
 from physhsi.models import InferencePolicy, PolicyState
+from physhsi.run.checkpoint_file import list_checkpoints, read_checkpoint
 from tests.support.service_options import service_options
 from transport.client import LearnerClient
 

@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from learner.checkpoint import list_checkpoints
 from learner.service.core_factory import build_service, resolve_dims
 from learner.service.synthetic import synthetic_fragment
 from learner.service.version_mark import read_mark
 from physhsi.config import Config, load_config
+from physhsi.run.checkpoint_file import list_checkpoints
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
 from transport.client import LearnerClient
 from transport.codec import encode_fragment

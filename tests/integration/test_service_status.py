@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 from prometheus_client.parser import text_string_to_metric_families
 
+from launch.cli.main import main
 from learner.service.server import LearnerService
 from learner.service.sink_learner import SinkCore
 from learner.service.status.document import STATUS_SCHEMA_VERSION
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
-from physhsi.cli.main import main
 from physhsi.fragment import Fragment
 from tests.support.service_options import service_options
 from transport.client import LearnerClient

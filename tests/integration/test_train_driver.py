@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from learner.driver import TrainOptions, resume_config, train
-from learner.periodic_eval import PeriodicEval
+from launch.driver import TrainOptions, resume_config, train
+from launch.periodic_eval import PeriodicEval
 from physhsi.config import load_config
 from physhsi.run.metrics_log import read_metrics
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from physhsi.cli.main import main
+from launch.cli.main import main
 from physhsi.config import load_config
 from tests.support.train_support import TrainThread, rollout_actor_pids, wait_for
 

@@ -91,7 +91,7 @@ def test_a_finished_episode_holds_then_the_next_starts(session_parts: tuple) -> 
 def test_without_a_display_it_fails_with_one_line_pointing_at_render(tmp_path: Path) -> None:
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     done = subprocess.run(
-        [sys.executable, "-m", "physhsi.cli.main", "view", "--checkpoint", str(SIT)],
+        [sys.executable, "-m", "launch.cli.main", "view", "--checkpoint", str(SIT)],
         capture_output=True, text=True, env=env, timeout=120, check=False, cwd=tmp_path,
     )  # fmt: skip
     lines = done.stderr.strip().splitlines()
@@ -186,7 +186,7 @@ def test_viewer_opens_steps_and_shows_the_scene_under_xvfb(xvfb: str, tmp_path: 
 
     env = {**os.environ, "DISPLAY": xvfb, "PYTHONPATH": str(REPO)}
     # a step budget, not a wall-clock one: on a loaded machine the window still gets its 3 s of simulation
-    cmd = [sys.executable, "-m", "physhsi.cli.main", "view", "--checkpoint", str(SIT)]
+    cmd = [sys.executable, "-m", "launch.cli.main", "view", "--checkpoint", str(SIT)]
     cmd += ["--max-steps", str(VIEW_STEPS)]
     deadline = time.monotonic() + DEADLINE_S
     errors, shot = tmp_path / "viewer.err", tmp_path / "viewer.png"  # stderr to a file: a full pipe blocks

@@ -10,7 +10,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from learner.driver import TrainOptions, TrainResult, train
+from launch.driver import TrainOptions, TrainResult, train
 from physhsi.config import Config
 
 MARKER_VAR = "PHYSHSI_TEST_MARKER"

@@ -1,6 +1,6 @@
 """The rollout actors never render: no module under actors/ imports the preview or the renderer.
 
-Rendering belongs to the periodic evaluation in the learner's process (learner/periodic_eval.py); on an
+Rendering belongs to the periodic evaluation in the learner's process (launch/periodic_eval.py); on an
 actor it would cost the hot path and need offscreen GL on every rollout node. Imports are read with `ast`,
 so one inside a function or behind `if TYPE_CHECKING` counts too.
 """

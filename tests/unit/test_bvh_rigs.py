@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from launch.cli.main import main
 from physhsi import geometry as geo
-from physhsi.cli.main import main
 from physhsi.errors import DataError
 from physhsi.humanoid import constants
 from physhsi.motion import skeleton

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from physhsi.cli.main import COMMANDS, main
+from launch.cli.main import COMMANDS, main
 
 
 def test_help_lists_every_command(capsys: pytest.CaptureFixture[str]) -> None:

@@ -10,11 +10,11 @@ from pathlib import Path
 
 import pytest
 
-import learner.driver
-from learner.periodic_eval import PeriodicEval
-from physhsi.cli import learner_cmd
-from physhsi.cli.common import parse_duration
-from physhsi.cli.main import main
+import launch.driver
+from launch.cli import learner_cmd
+from launch.cli.common import parse_duration
+from launch.cli.main import main
+from launch.periodic_eval import PeriodicEval
 from physhsi.config import load_config
 from physhsi.errors import ConfigError
 
@@ -30,7 +30,7 @@ def _train(argv: list[str], monkeypatch: pytest.MonkeyPatch, capsys: pytest.Capt
     def no_ray(*_: object) -> None:
         raise _Stop("no Ray in a unit test")
 
-    monkeypatch.setattr(learner.driver, "_start_ray", no_ray)
+    monkeypatch.setattr(launch.driver, "_start_ray", no_ray)
     assert main(["train", "--config", "configs/smoke.yaml", *argv]) == 1
     return capsys.readouterr().err.strip().splitlines()
 

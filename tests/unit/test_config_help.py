@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from physhsi.cli.main import main
+from launch.cli.main import main
 from physhsi.config import Config, load_config
 from physhsi.config.describe import field_docs, section_docs
 from physhsi.errors import ConfigError

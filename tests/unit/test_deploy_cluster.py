@@ -21,7 +21,7 @@ import click
 import pytest
 import yaml
 
-from physhsi.cli.main import COMMANDS, build_parser
+from launch.cli.main import COMMANDS, build_parser
 from physhsi.config import load_config
 from tests.support.deploy_support import (
     PHYSHSI_INTERFACE,

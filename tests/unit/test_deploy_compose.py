@@ -22,7 +22,7 @@ from typing import Any
 
 import pytest
 
-from physhsi.cli.main import COMMANDS, build_parser
+from launch.cli.main import COMMANDS, build_parser
 from physhsi.config import load_config
 from physhsi.config.loader import to_dict
 from tests.support.deploy_support import (

@@ -188,5 +188,5 @@ def test_dockerignore_keeps_what_the_dockerfile_copies() -> None:
         if src != "."
     ]
     assert copied, "no COPY sources found"
-    for src in [*copied, "physhsi/cli/main.py", "configs/compose.yaml", "learner/driver.py"]:
+    for src in [*copied, "launch/cli/main.py", "configs/compose.yaml", "launch/driver.py"]:
         assert not _ignored(src, patterns), f".dockerignore drops {src}, which the image needs"

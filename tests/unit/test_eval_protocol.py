@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 import torch
 
+from launch.cli.eval_cmd import _clean
+from launch.parallel_eval import split_trials
 from learner.checkpoint import save_checkpoint
 from learner.learner import Learner
-from physhsi.cli.eval_cmd import _clean
 from physhsi.config import load_config
 from physhsi.envs import observation_dims
 from physhsi.errors import ConfigError, DataError
 from physhsi.evaluation import runner
-from physhsi.evaluation.parallel import split_trials
 from physhsi.evaluation.policy_io import load_policy, policy_state_from_payload
 from physhsi.models import InferencePolicy
 

@@ -1,5 +1,9 @@
-"""Import layering (issue 15): no import circle inside physhsi/, library packages stay below the service,
-actors and the shared transport never import the learner.
+"""Import layering (issue 15): dependencies point one way, from the launch layer down to the library.
+
+    launch/  (CLI, training driver, periodic eval)         imported by nothing
+    learner/ (pure core + service shell)   actors/          never import each other or launch/
+    transport/ (the wire both sides share)                  imports neither side
+    physhsi/ (the shared library)                           no learner/actors/transport/launch/Ray/gRPC
 
 Imports are read with `ast` (module-level and function-local, `TYPE_CHECKING` blocks included), nothing is
 imported. A module imports `a.b` when it says `import a.b`, `from a import b` (b a submodule) or
@@ -14,20 +18,10 @@ from collections.abc import Iterable
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-# physhsi/ packages and modules below the service (features and kernels moved up out of envs/, issue 15)
-LIBRARY_PACKAGES = (
-    "humanoid",
-    "scene",
-    "motion",
-    "envs",
-    "models",
-    "config",
-    "features",
-    "kernels",
-    "geometry",
-    "interfaces",
-)
-SERVICE_ROOTS = ("learner", "actors", "transport", "ray")
+# What the shared library may not import: the service layers above it, the wire and the cluster runtime.
+ABOVE_LIBRARY = ("learner", "actors", "transport", "launch", "ray", "grpc", "protos", "redis")
+# The learner's pure core: learner/*.py outside learner/service/ (ppo, amp, gae, learner, checkpoint, ...).
+SERVICE_ONLY = ("grpc", "protos", "redis", "transport", "ray", "actors", "launch")
 
 
 def _module_name(path: Path) -> str:
@@ -142,16 +136,31 @@ def _offenders(tops: Iterable[str], banned: Iterable[str]) -> list[str]:
     )
 
 
-def test_library_packages_do_not_import_the_service() -> None:
-    assert _offenders([f"physhsi/{p}" for p in LIBRARY_PACKAGES], SERVICE_ROOTS) == []
+def test_the_library_imports_nothing_above_it() -> None:
+    assert _offenders(["physhsi"], ABOVE_LIBRARY) == []
 
 
-def test_actors_do_not_import_learner() -> None:
-    assert _offenders(["actors"], ["learner"]) == []
+def test_the_learner_core_imports_no_service_code() -> None:
+    core = [str(p.relative_to(ROOT).with_suffix("")) for p in sorted((ROOT / "learner").glob("*.py"))]
+    assert "learner/ppo" in core and "learner/service" not in core
+    assert _offenders(core, SERVICE_ONLY) == []
+
+
+def test_learner_and_actors_do_not_import_each_other() -> None:
+    assert _offenders(["actors"], ["learner", "launch"]) == []
+    assert _offenders(["learner"], ["actors", "launch", "ray"]) == []
 
 
 def test_transport_imports_neither_side() -> None:
-    assert _offenders(["transport"], ["learner", "actors"]) == []
+    assert _offenders(["transport"], ["learner", "actors", "launch"]) == []
+
+
+def test_nothing_below_the_launch_layer_imports_it() -> None:
+    tops = ["physhsi", "learner", "actors", "transport"]
+    assert _offenders(tops, ["launch"]) == []
+    # ...and it really does stand on both sides (a check that reads no file would pass the line above)
+    launch_deps = {dep.split(".")[0] for deps in _graph(["launch"]).values() for dep in deps}
+    assert {"physhsi", "learner", "actors", "transport"} <= launch_deps
 
 
 def test_the_reader_sees_function_local_imports() -> None:

@@ -9,17 +9,11 @@ import numpy as np
 import pytest
 import torch
 
-from learner.checkpoint import (
-    checkpoint_path,
-    list_checkpoints,
-    load_learner,
-    prune_checkpoints,
-    read_checkpoint,
-    save_checkpoint,
-)
+from learner.checkpoint import load_learner, save_checkpoint
 from learner.learner import Learner
 from physhsi.errors import DataError
 from physhsi.fragment import Fragment
+from physhsi.run.checkpoint_file import checkpoint_path, list_checkpoints, prune_checkpoints, read_checkpoint
 from tests.support.learner_core import (
     ACT,
     AMP,
@@ -218,7 +212,8 @@ def test_resume_falls_back_past_a_torn_newest_checkpoint(
 ) -> None:
     import os
 
-    from learner.checkpoint import load_newest_learner, remove_orphan_temps
+    from learner.checkpoint import load_newest_learner
+    from physhsi.run.checkpoint_file import remove_orphan_temps
 
     learner = new_learner()
     train(learner, 1)

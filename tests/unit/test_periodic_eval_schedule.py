@@ -6,7 +6,7 @@ from __future__ import annotations
 import threading
 import time
 
-from learner.periodic_eval import PeriodicEval
+from launch.periodic_eval import PeriodicEval
 from physhsi.config import load_config
 
 

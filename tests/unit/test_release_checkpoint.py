@@ -8,10 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from learner.checkpoint import export_release, load_learner, save_checkpoint
-from physhsi.cli.main import main
+from launch.cli.main import main
+from learner.checkpoint import load_learner, save_checkpoint
 from physhsi.errors import DataError
 from physhsi.evaluation.policy_io import load_policy
+from physhsi.run.checkpoint_file import export_release
 from tests.support.learner_core import demo_sampler, make_fragment, new_learner
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")

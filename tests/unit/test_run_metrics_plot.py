@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from physhsi.cli.main import main
+from launch.cli.main import main
 from physhsi.errors import DataError
 from physhsi.run.metrics_log import MetricsLog, read_metrics
 
@@ -107,7 +107,7 @@ def _panel_pixels(img: np.ndarray) -> int:
 
 
 def test_driver_rows_fill_the_new_columns_and_the_plot_draws_them(tmp_path: Path) -> None:
-    from learner.driver import _metrics_row
+    from launch.driver import _metrics_row
     from physhsi.evaluation.plot import PANELS, plot_run
 
     log = MetricsLog(tmp_path)
@@ -124,7 +124,7 @@ def test_driver_rows_fill_the_new_columns_and_the_plot_draws_them(tmp_path: Path
 
 
 def test_plot_of_an_old_csv_without_the_new_columns(tmp_path: Path) -> None:
-    from learner.driver import _metrics_row
+    from launch.driver import _metrics_row
     from physhsi.evaluation.plot import plot_run
 
     old_columns = (
@@ -148,7 +148,7 @@ def test_plot_of_an_old_csv_without_the_new_columns(tmp_path: Path) -> None:
 
 
 def test_actors_alive_counts_actors_heard_from_recently() -> None:
-    from learner.driver import _metrics_row
+    from launch.driver import _metrics_row
 
     doc = _status_doc(1)
     doc["actors"] = [{"id": "a0", "last_seen_age_s": 0.5}, {"id": "a1", "last_seen_age_s": 7.0},
@@ -158,7 +158,7 @@ def test_actors_alive_counts_actors_heard_from_recently() -> None:
 
 
 def test_a_resumed_run_continues_wall_time_updates_and_samples(tmp_path: Path) -> None:
-    from learner.driver import RunOffset, _metrics_row
+    from launch.driver import RunOffset, _metrics_row
 
     log = MetricsLog(tmp_path)
     for i in range(1, 4):  # the first process: 3 rows, then it stops

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from physhsi.cli.main import main
+from launch.cli.main import main
 from physhsi.errors import DataError
 from physhsi.scene.importer import import_mesh
 from physhsi.scene.orient import UNIT_SCALES

@@ -203,7 +203,7 @@ def test_status_of_a_learner_without_the_new_metrics_shows_null() -> None:
 
 
 def test_status_table_shows_the_diagnostics_and_tolerates_an_old_document() -> None:
-    from physhsi.cli.status_cmd import format_status
+    from launch.cli.status_cmd import format_status
 
     tracker = StatusTracker(Clock())
     tracker.updated({"approx_kl": 0.0125, "fall_rate": 0.25, "episode_length": 90.0, "episode_length_s": 3.0,

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from physhsi.cli.main import main
+from launch.cli.main import main
 
 
 @pytest.mark.parametrize(

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from learner.periodic_eval import PeriodicEval, service_eval
+from launch.periodic_eval import PeriodicEval, service_eval
 from physhsi import metric_keys
 from physhsi.config import Config, load_config, save_config
 from physhsi.errors import ConfigError
@@ -346,7 +346,7 @@ def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) 
 
 
 def _newest_checkpoint(run_dir: Path) -> str | None:
-    from learner.checkpoint import list_checkpoints
+    from physhsi.run.checkpoint_file import list_checkpoints
 
     found = list_checkpoints(run_dir)
     return str(found[-1]) if found else None

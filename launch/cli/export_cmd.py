@@ -15,7 +15,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Writes the release file and prints its path and size; returns 0."""
-    from learner.checkpoint import export_release
+    from physhsi.run.checkpoint_file import export_release
 
     path = export_release(args.checkpoint, args.out)
     print(f"{path} ({path.stat().st_size / 1e6:.2f} MB)")

@@ -15,7 +15,7 @@ import threading
 import time
 from typing import Any
 
-from physhsi.cli.common import add_config_arguments
+from launch.cli.common import add_config_arguments
 from physhsi.errors import ConfigError
 
 HELP = "watch a checkpoint's policy live in MuJoCo's viewer (keys: reset, next object, stochastic)"
@@ -55,7 +55,7 @@ def check_display() -> None:
 
 def _session(args: argparse.Namespace) -> Any:
     """Returns the ViewerSession of the checkpoint, task and object set in `args`."""
-    from physhsi.cli.eval_cmd import resolve_config
+    from launch.cli.eval_cmd import resolve_config
     from physhsi.envs.tasks import get_task
     from physhsi.evaluation import runner
     from physhsi.evaluation.policy_io import load_policy

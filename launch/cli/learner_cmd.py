@@ -1,6 +1,6 @@
 """`physhsi learner`: run the learner service alone (gRPC + HTTP status + training loop).
 
-With `--eval-every` the periodic evaluation (`learner.periodic_eval`) and its dashboard previews run in a
+With `--eval-every` the periodic evaluation (`launch.periodic_eval`) and its dashboard previews run in a
 thread of this process, as `physhsi train` runs them for its in-process learner: this is where they go in a
 cluster (docker compose, the Ray cluster launcher), since a job driver attached with `--learner` has no
 service to report to and the rollout actors never render.
@@ -18,12 +18,12 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING, Any
 
-from physhsi.cli.common import add_config_arguments, add_eval_arguments, config_from_args
+from launch.cli.common import add_config_arguments, add_eval_arguments, config_from_args
 from physhsi.config import Config, save_config
 from physhsi.errors import ConfigError
 
 if TYPE_CHECKING:
-    from learner.periodic_eval import PeriodicEval
+    from launch.periodic_eval import PeriodicEval
 
 HELP = "run the learner service (gRPC fragments/weights, HTTP /status, training loop)"
 
@@ -75,7 +75,7 @@ def _start_eval(args: argparse.Namespace, cfg: Config, service: Any) -> Periodic
     """Starts the periodic evaluation of the run's checkpoints (with `--eval-every`) in this process."""
     if not args.eval_every:
         return None
-    from learner.periodic_eval import service_eval
+    from launch.periodic_eval import service_eval
 
     evaluator = service_eval(service, cfg, args.eval_every, args.eval_trials, preview=not args.no_preview)
     preview = "" if args.no_preview else " and a policy preview"

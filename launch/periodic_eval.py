@@ -67,7 +67,7 @@ class PeriodicEval:
         self._thread.join(timeout=120)
 
     def _newest(self) -> Path | None:
-        from learner.checkpoint import list_checkpoints
+        from physhsi.run.checkpoint_file import list_checkpoints
 
         found = list_checkpoints(self.cfg.learner.run_dir)
         return found[-1] if found else None

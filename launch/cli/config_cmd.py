@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from physhsi.cli.common import add_config_arguments, config_from_args
+from launch.cli.common import add_config_arguments, config_from_args
 from physhsi.config import dump_config
 from physhsi.config.describe import format_fields
 

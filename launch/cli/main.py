@@ -1,6 +1,6 @@
 """Entry point of the `physhsi` command.
 
-Each subcommand lives in its own module under `physhsi.cli` exposing `HELP` (one line), `add_arguments(parser)`
+Each subcommand lives in its own module under `launch.cli` exposing `HELP` (one line), `add_arguments(parser)`
 and `run(args) -> int`. Modules import heavy dependencies (torch, mujoco, ray) inside `run`, so `--help` is fast.
 """
 
@@ -17,20 +17,20 @@ from physhsi.errors import PhyshsiError
 
 # name -> module; listed in `physhsi --help` in this order. Issues add their commands here.
 COMMANDS: dict[str, str] = {
-    "train": "physhsi.cli.train_cmd",
-    "eval": "physhsi.cli.eval_cmd",
-    "render": "physhsi.cli.render_cmd",
-    "view": "physhsi.cli.view_cmd",
-    "status": "physhsi.cli.status_cmd",
-    "scale": "physhsi.cli.scale_cmd",
-    "motions": "physhsi.cli.motions_cmd",
-    "objects": "physhsi.cli.objects_cmd",
-    "learner": "physhsi.cli.learner_cmd",
-    "actor": "physhsi.cli.actor_cmd",
-    "plot": "physhsi.cli.plot_cmd",
-    "export": "physhsi.cli.export_cmd",
-    "config": "physhsi.cli.config_cmd",
-    "doctor": "physhsi.cli.doctor",
+    "train": "launch.cli.train_cmd",
+    "eval": "launch.cli.eval_cmd",
+    "render": "launch.cli.render_cmd",
+    "view": "launch.cli.view_cmd",
+    "status": "launch.cli.status_cmd",
+    "scale": "launch.cli.scale_cmd",
+    "motions": "launch.cli.motions_cmd",
+    "objects": "launch.cli.objects_cmd",
+    "learner": "launch.cli.learner_cmd",
+    "actor": "launch.cli.actor_cmd",
+    "plot": "launch.cli.plot_cmd",
+    "export": "launch.cli.export_cmd",
+    "config": "launch.cli.config_cmd",
+    "doctor": "launch.cli.doctor",
 }
 
 

@@ -10,7 +10,7 @@ import signal
 import socket
 import threading
 
-from physhsi.cli.common import add_config_arguments, config_from_args
+from launch.cli.common import add_config_arguments, config_from_args
 
 HELP = "run one rollout actor process against a learner (standalone, or as a container's main process)"
 

@@ -14,7 +14,7 @@ import sys
 import time
 from typing import Any
 
-from physhsi.cli.common import add_config_arguments
+from launch.cli.common import add_config_arguments
 from physhsi.config import Config, load_config
 from physhsi.errors import ConfigError
 
@@ -76,8 +76,8 @@ def _clean(x: Any) -> Any:
 def _run_variant(
     args: argparse.Namespace, cfg: Config, state: Any, task: str, perturb: str
 ) -> dict[str, Any]:
+    from launch.parallel_eval import evaluate_parallel
     from physhsi.evaluation.metrics import summarize
-    from physhsi.evaluation.parallel import evaluate_parallel
     from physhsi.evaluation.runner import EvalSpec
 
     spec = EvalSpec(

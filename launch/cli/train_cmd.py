@@ -6,7 +6,7 @@ import argparse
 import dataclasses
 import os
 
-from physhsi.cli.common import add_config_arguments, add_eval_arguments, config_from_args, parse_duration
+from launch.cli.common import add_config_arguments, add_eval_arguments, config_from_args, parse_duration
 from physhsi.config import Config
 
 HELP = "train a task: learner service + Ray rollout actors, live progress, checkpoints in a run directory"
@@ -39,7 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def resolve(args: argparse.Namespace) -> Config:
     """Returns the run's config: the resumed run's saved config or --config/--set, then the flags."""
-    from learner.driver import resume_config
+    from launch.driver import resume_config
 
     cfg = resume_config(args.resume, args.overrides) if args.resume else config_from_args(args)
     actors = dataclasses.replace(
@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     """Trains; prints where the run directory and last checkpoint are; returns 0 (1 if actors failed)."""
     if args.eval_every:  # the preview renders offscreen; must be set before mujoco is first imported
         os.environ.setdefault("MUJOCO_GL", "osmesa")
-    from learner.driver import TrainOptions, train
+    from launch.driver import TrainOptions, train
 
     cfg = resolve(args)
     opts = TrainOptions(

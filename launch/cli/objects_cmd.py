@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from physhsi.cli.common import add_config_arguments, config_from_args
+from launch.cli.common import add_config_arguments, config_from_args
 
 HELP = "list procedural object families, preview them as a contact sheet, or import a user mesh"
 PREVIEW_SETS = ("test-sit", "test-lie")

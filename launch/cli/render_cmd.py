@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from physhsi.cli.common import add_config_arguments, config_from_args
+from launch.cli.common import add_config_arguments, config_from_args
 from physhsi.errors import ConfigError
 
 HELP = "render policy episodes of a task to an MP4 video (offscreen MuJoCo, tracking camera)"
@@ -73,7 +73,7 @@ def _check(args: argparse.Namespace) -> None:
 def _policy_and_config(args: argparse.Namespace) -> tuple[Any, Any]:
     """Returns (policy, config) of the chosen policy source."""
     if args.checkpoint:
-        from physhsi.cli.eval_cmd import resolve_config
+        from launch.cli.eval_cmd import resolve_config
         from physhsi.evaluation.policy_io import load_policy
         from physhsi.evaluation.runner import policy_fn
 
