@@ -11,7 +11,7 @@ from __future__ import annotations
 import logging
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,6 +22,7 @@ from learner.service.version_mark import version_after_restart
 from physhsi.interfaces import Core
 
 if TYPE_CHECKING:
+    from learner.learner import Learner
     from learner.service.server import LearnerService
 from physhsi.config import Config
 from physhsi.humanoid.constants import NUM_DOFS
@@ -46,20 +47,21 @@ def sink_core(cfg: Config, obs_dim: int, seed: int = 0) -> SinkCore:
     return SinkCore(arrays, cfg.ppo.batch_samples)
 
 
-def checkpointer_for(run_dir: str | Path, keep: int) -> Checkpointer:
-    """Returns a checkpointer writing `run_dir/checkpoints/ckpt_<update>.pt` and keeping the newest `keep`."""
+def checkpointer_for(learner: Learner, run_dir: str | Path, keep: int) -> Checkpointer:
+    """Returns a checkpointer writing `learner` to `run_dir/checkpoints/ckpt_<version>.pt` and keeping the
+    newest `keep`."""
     from learner.checkpoint import save_checkpoint
     from physhsi.run.checkpoint_file import checkpoint_path, prune_checkpoints
 
-    def write(core: Any, update: int) -> str:
-        path = save_checkpoint(core, checkpoint_path(run_dir, int(getattr(core, "version", update))))
+    def write(update: int) -> str:
+        path = save_checkpoint(learner, checkpoint_path(run_dir, learner.version))
         prune_checkpoints(run_dir, keep)
         return str(path)
 
     return write
 
 
-def warm_start(cfg: Config, core: Any) -> None:
+def warm_start(cfg: Config, core: Learner) -> None:
     """Fits a fresh learner's policy mean to PD-tracked mocap (`ppo.bc_starts`, learner/bc.py)."""
     from learner.bc import fit_policy_mean
     from physhsi.envs.imitation_data import tracking_pairs
@@ -73,7 +75,7 @@ def warm_start(cfg: Config, core: Any) -> None:
     )  # fmt: skip
 
 
-def learner_core(cfg: Config, obs_dim: int, amp_dim: int, resume: bool) -> tuple[Any, Checkpointer]:
+def learner_core(cfg: Config, obs_dim: int, amp_dim: int, resume: bool) -> tuple[Learner, Checkpointer]:
     """Returns (Learner, checkpointer); with `resume` the newest checkpoint in cfg.learner.run_dir is loaded."""
     from learner.checkpoint import load_newest_learner
     from learner.learner import Learner
@@ -89,7 +91,7 @@ def learner_core(cfg: Config, obs_dim: int, amp_dim: int, resume: bool) -> tuple
         warm_start(cfg, core)
     if resume:  # continue above every version published before the restart, checkpoint or not
         core.version = version_after_restart(core.version, run_dir)
-    return core, checkpointer_for(run_dir, cfg.learner.keep_checkpoints)
+    return core, checkpointer_for(core, run_dir, cfg.learner.keep_checkpoints)
 
 
 def build_service(

@@ -30,7 +30,7 @@ def core_counters(core: Any) -> dict[str, float]:
     return {str(k): float(v) for k, v in dict(counters or {}).items()}
 
 
-Checkpointer = Callable[[Any, int], str]  # (core, update number) -> path written
+Checkpointer = Callable[[int], str]  # (update number) -> path written; it was built for its core
 
 
 class TrainingLoop:
@@ -101,7 +101,7 @@ class TrainingLoop:
         """Writes a checkpoint through the checkpointer; returns its path (None without a checkpointer)."""
         if self.checkpointer is None:
             return None
-        path = self.checkpointer(self.core, self.updates)
+        path = self.checkpointer(self.updates)
         self.tracker.checkpointed(path, self.updates)
         return path
 

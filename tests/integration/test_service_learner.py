@@ -31,7 +31,7 @@ def test_real_learner_trains_from_the_stream(repo_root: Path, tmp_path: Path) ->
     sets = {"service.status_port": -1, "service.max_fragments_per_second_per_actor": 0.0,
             "learner.checkpoint_every_updates": 1}  # fmt: skip
     opts = service_options(OBS, AMP, sets, cfg=cfg)
-    service = LearnerService(core, opts, checkpointer_for(tmp_path, keep=2)).start()
+    service = LearnerService(core, opts, checkpointer_for(core, tmp_path, keep=2)).start()
     client = LearnerClient(service.grpc_address)
     reply = client.register("a0", "h", M, "i0")
     weights = client.weights("a0")
