@@ -98,7 +98,10 @@ class RunOffset:
             return 0.0 if math.isnan(value) else value
 
         return cls(
-            get("wall_s"), int(get("updates")), int(get("samples_received")), int(get("samples_trained"))
+            get(metric_keys.WALL_S),
+            int(get(metric_keys.UPDATES)),
+            int(get(metric_keys.SAMPLES_RECEIVED)),
+            int(get(metric_keys.SAMPLES_TRAINED)),
         )
 
 

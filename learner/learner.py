@@ -127,8 +127,8 @@ class Learner:
                 f"fragment field 'policy_version': {fragment.policy_version} is ahead of the learner's "
                 f"version {self.version}"
             )
-        self.counters["fragments_received"] += 1
-        self.counters["samples_received"] += fragment.num_samples
+        self.counters[metric_keys.FRAGMENTS_RECEIVED] += 1
+        self.counters[metric_keys.SAMPLES_RECEIVED] += fragment.num_samples
         self._pending.append(fragment)
         self._pending_samples += fragment.num_samples
         return True
@@ -187,8 +187,8 @@ class Learner:
         stats = self._train_epochs(batch)
         self.replay.store(agent_amp, self.rng)
         self.version += 1
-        self.counters["updates"] += 1
-        self.counters["samples_trained"] += batch.size
+        self.counters[metric_keys.UPDATES] += 1
+        self.counters[metric_keys.SAMPLES_TRAINED] += batch.size
         return self._metrics(batch, frags, stats)
 
     @property
@@ -200,7 +200,7 @@ class Learner:
         """Sets the policy's log-std buffer from the schedule (no-op when the std is learned)."""
         if self.cfg.ppo.learn_action_std:
             return
-        value = scheduled_log_std(self.cfg, self.counters["samples_trained"])
+        value = scheduled_log_std(self.cfg, self.counters[metric_keys.SAMPLES_TRAINED])
         self.nets.policy.log_std.fill_(value)
 
     def _train_epochs(self, batch: Batch) -> dict[str, list[float]]:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from physhsi import metric_keys
 from physhsi.fragment import Fragment
 
 
@@ -38,14 +39,15 @@ class SinkCore:
         self._lock = threading.Lock()
         self.version = 0
         self.pending_samples = 0
-        self.counters: dict[str, int] = {"samples_received": 0, "samples_trained": 0, "updates": 0}
+        self.counters: dict[str, int] = dict.fromkeys(metric_keys.COUNTERS, 0)
         self.fragments: list[Fragment] = []  # the first `keep` fragments, for tests
 
     def ingest(self, fragment: Fragment) -> bool:
         """Returns True: the fragment's samples count towards the next update (admission is the service's)."""
         with self._lock:
             self.pending_samples += fragment.num_samples
-            self.counters["samples_received"] += fragment.num_samples
+            self.counters[metric_keys.FRAGMENTS_RECEIVED] += 1
+            self.counters[metric_keys.SAMPLES_RECEIVED] += fragment.num_samples
             if len(self.fragments) < self._keep:
                 self.fragments.append(fragment)
         return True
@@ -59,11 +61,11 @@ class SinkCore:
         """Consumes the pending samples, bumps the version and returns batch_samples and version (no losses)."""
         with self._lock:
             trained = self.pending_samples
-            self.counters["samples_trained"] += trained
-            self.counters["updates"] += 1
+            self.counters[metric_keys.SAMPLES_TRAINED] += trained
+            self.counters[metric_keys.UPDATES] += 1
             self.pending_samples = 0
             self.version += 1
-        return {"batch_samples": float(trained), "version": float(self.version)}
+        return {metric_keys.BATCH_SAMPLES: float(trained), metric_keys.VERSION: float(self.version)}
 
     def policy_state(self) -> SinkPolicyState:
         """Returns the fixed arrays tagged with the current version."""
