@@ -64,6 +64,54 @@ class _FinishedEpisodes:
         }
 
 
+class _StepBuffers:
+    """The [T, M, ...] arrays of one fragment, allocated once and written in place step by step (no
+    per-step list + np.stack); only the sparse timeout rows are gathered per step."""
+
+    def __init__(self, horizon: int, m: int, obs_dim: int) -> None:
+        self.obs = np.empty((horizon + 1, m, obs_dim), np.float32)
+        self.actions = np.empty((horizon, m, NUM_DOFS), np.float32)
+        self.logp = np.empty((horizon, m), np.float32)
+        self.rewards = np.empty((horizon, m), np.float32)
+        self.terminated = np.empty((horizon, m), bool)
+        self.truncated = np.empty((horizon, m), bool)
+        self.amp: np.ndarray | None = None  # [T, M, Da], allocated at the first step (Da comes from the env)
+        self.timeout_rows: list[np.ndarray] = []  # [K_t, Do] per step that had timeouts, in (t, m) order
+
+    def record(self, t: int, actions: np.ndarray, logp: np.ndarray, step: StepLike) -> None:
+        """Stores control step `t`'s action, its log-prob and the env's result (self.obs[t] is written
+        before the step: the env may reuse the array it returned the observation in)."""
+        self.actions[t], self.logp[t], self.rewards[t] = actions, logp, step.reward
+        self.terminated[t], self.truncated[t] = step.terminated, step.truncated
+        if self.amp is None:
+            self.amp = np.empty((len(self.logp), *np.shape(step.amp_obs)), np.float32)
+        self.amp[t] = step.amp_obs
+        if self.truncated[t].any():
+            self.timeout_rows.append(np.asarray(step.final_obs, np.float32)[self.truncated[t]])
+
+    def fragment(
+        self, meta: FragmentMeta, seq: int, version: int, episodes: dict[str, np.ndarray]
+    ) -> Fragment:
+        """Returns the Fragment of the recorded steps (self.obs[T] must hold the observation after the last)."""
+        assert self.amp is not None, "collect_fragment needs horizon >= 1"
+        return Fragment(
+            actor_id=meta.actor_id,
+            incarnation=meta.incarnation,
+            seq=seq,
+            policy_version=version,
+            task=meta.task,
+            obs=self.obs,
+            amp_obs=self.amp,
+            actions=self.actions,
+            logp=self.logp,
+            task_rewards=self.rewards,
+            terminations=self.terminated,
+            timeouts=self.truncated,
+            timeout_obs=_rows(self.timeout_rows, self.obs.shape[-1]),
+            **episodes,
+        )
+
+
 def collect_fragment(
     envs: EnvsLike,
     policy: PolicyLike,
@@ -80,51 +128,19 @@ def collect_fragment(
     (reset to 0 where an episode ends) so a caller passing the same array to consecutive fragments gets
     whole-episode `episode_lengths`. Without it, lengths count from the start of this fragment.
     Returns (fragment, next_obs [M, Do]); next_obs is where the following fragment starts.
-    Every [T, M, ...] field is written in place into an array allocated once per fragment (no per-step
-    list + np.stack); only the sparse timeout rows and finished-episode stats are gathered per step.
     """
     m = envs.num_envs
-    obs_buf = np.empty((horizon + 1, m, obs.shape[-1]), np.float32)
-    act_buf = np.empty((horizon, m, NUM_DOFS), np.float32)
-    logp_buf = np.empty((horizon, m), np.float32)
-    rew_buf = np.empty((horizon, m), np.float32)
-    term_buf = np.empty((horizon, m), bool)
-    trunc_buf = np.empty((horizon, m), bool)
-    amp_buf: np.ndarray | None = None  # [T, M, Da], allocated at the first step (Da comes from the env)
-    timeout_rows: list[np.ndarray] = []  # [K_t, Do] per step that had timeouts, in (t, m) order
+    buffers = _StepBuffers(horizon, m, obs.shape[-1])
     episodes = _FinishedEpisodes(np.zeros(m, np.int64) if episode_steps is None else episode_steps)
     for t in range(horizon):
-        obs_buf[t] = obs
+        buffers.obs[t] = obs
         actions, logp = policy.act(obs, deterministic=False, rng=rng)
         step = envs.step(actions)
-        act_buf[t], logp_buf[t], rew_buf[t] = actions, logp, step.reward
-        term_buf[t], trunc_buf[t] = step.terminated, step.truncated
-        if amp_buf is None:
-            amp_buf = np.empty((horizon, *np.shape(step.amp_obs)), np.float32)
-        amp_buf[t] = step.amp_obs
-        if trunc_buf[t].any():
-            timeout_rows.append(np.asarray(step.final_obs, np.float32)[trunc_buf[t]])
+        buffers.record(t, actions, logp, step)
         episodes.add(step)
         obs = step.obs
-    obs_buf[horizon] = obs
-    assert amp_buf is not None, "collect_fragment needs horizon >= 1"
-    fragment = Fragment(
-        actor_id=meta.actor_id,
-        incarnation=meta.incarnation,
-        seq=seq,
-        policy_version=int(policy.version),
-        task=meta.task,
-        obs=obs_buf,
-        amp_obs=amp_buf,
-        actions=act_buf,
-        logp=logp_buf,
-        task_rewards=rew_buf,
-        terminations=term_buf,
-        timeouts=trunc_buf,
-        timeout_obs=_rows(timeout_rows, obs.shape[-1]),
-        **episodes.arrays(),
-    )
-    return fragment, obs
+    buffers.obs[horizon] = obs
+    return buffers.fragment(meta, seq, int(policy.version), episodes.arrays()), obs
 
 
 def _rows(rows: list[np.ndarray], dim: int) -> np.ndarray:
