@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 R = TypeVar("R")
+_Identity = tuple[str, str, int, str]  # (actor_id, host, num_envs, incarnation): what register() takes
 
 
 @dataclass
@@ -110,9 +111,7 @@ def _weight_source(client: LearnerClient, opts: WorkerOptions, cfg: Config, acto
 
 def _heartbeat_loop(
     client: LearnerClient,
-    actor_id: str,
-    incarnation: str,
-    num_envs: int,
+    identity: _Identity,
     holder: _PolicyHolder,
     paused: threading.Event,
     stop: threading.Event,
@@ -120,7 +119,7 @@ def _heartbeat_loop(
     next_seq: Callable[[], int],
 ) -> None:
     """Heartbeats every `period` s; registers again (at `next_seq()`) when the learner lost the actor."""
-    host = socket.gethostname()
+    actor_id, host, num_envs, incarnation = identity
     while not stop.wait(period):
         try:
             reply = client.heartbeat(actor_id, incarnation, holder.policy.version)
@@ -184,31 +183,16 @@ def run_worker(
     seed = derive_seed(cfg.env.seed, actor_id, incarnation)
     envs = _make_envs(cfg, seed)
     client = LearnerClient(opts.learner, opts.token, cfg.service.max_message_bytes)
-    host = socket.gethostname()
-    identity = (actor_id, host, envs.num_envs, incarnation)
-    reply = retry(
-        lambda: client.register(*identity), stop, f"register with learner {opts.learner}", opts.max_backoff_s
-    )
-    source = _weight_source(client, opts, cfg, actor_id)
-    first = retry(lambda: _first_weights(source, stop), stop, "fetch first weights", opts.max_backoff_s)
-    if reply is None or first is None:  # stopped before the learner answered
-        source.close()
+    identity = (actor_id, socket.gethostname(), envs.num_envs, incarnation)
+    connected = _connect(client, identity, cfg, opts, stop)
+    if connected is None:  # stopped before the learner answered
         client.close()
         return stats
+    max_unacked, source, first = connected
     holder = _PolicyHolder(source, first)
-    stream = client.fragment_stream(reply.max_unacked or 1, register=identity)
+    stream = client.fragment_stream(max_unacked, register=identity)
     paused = threading.Event()
-    beat_args = (
-        client,
-        actor_id,
-        incarnation,
-        envs.num_envs,
-        holder,
-        paused,
-        stop,
-        cfg.actors.heartbeat_seconds,
-        stream.resume_seq,
-    )
+    beat_args = (client, identity, holder, paused, stop, cfg.actors.heartbeat_seconds, stream.resume_seq)
     threading.Thread(target=_heartbeat_loop, args=beat_args, daemon=True).start()
     meta = FragmentMeta(actor_id=actor_id, incarnation=incarnation, task=cfg.task.name)
     rng = np.random.default_rng(seed)
@@ -223,6 +207,22 @@ def run_worker(
         source.close()
         client.close()
     return stats
+
+
+def _connect(
+    client: LearnerClient, identity: _Identity, cfg: Config, opts: WorkerOptions, stop: threading.Event
+) -> tuple[int, WeightSource, WeightsSnapshot] | None:
+    """Registers (retrying until the learner answers) and fetches the first weights; returns (the learner's
+    credit limit, the weight source, the first snapshot), or None when `stop` was set first."""
+    reply = retry(
+        lambda: client.register(*identity), stop, f"register with learner {opts.learner}", opts.max_backoff_s
+    )
+    source = _weight_source(client, opts, cfg, identity[0])
+    first = retry(lambda: _first_weights(source, stop), stop, "fetch first weights", opts.max_backoff_s)
+    if reply is None or first is None:
+        source.close()
+        return None
+    return reply.max_unacked or 1, source, first
 
 
 def _first_weights(source: WeightSource, stop: threading.Event) -> WeightsSnapshot | None:
