@@ -293,18 +293,10 @@ def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) 
     from actors.pool import ActorPool
     from actors.ray_actor import RolloutActor
     from actors.worker import WorkerOptions
-    from physhsi.envs.warmup import warm_up
     from physhsi.run.reaper import stop_reaper
 
-    _preflight(cfg, opts)
-    warm_up((cfg.task.name,))  # compiles the run's env kernels once here, not in every actor at once
-    if opts.learner and opts.eval_every_s:  # said once, up front
-        print(REMOTE_EVAL_WARNING.format(learner=opts.learner), file=sys.stderr, flush=True)
     stop = stop or threading.Event()
-    _install_signals(stop)
-    run_dir = Path(cfg.learner.run_dir)
-    save_config(cfg, run_dir / CONFIG_FILE)  # without the token: it comes from $PHYSHSI_TOKEN on resume
-    metrics = MetricsLog(run_dir)
+    run_dir, metrics = _prepare(cfg, opts, stop)
     started_ray, reaper = _start_ray(opts.ray_address, cfg.actors.num_actors)
     learner: LocalLearner | RemoteLearner | None = None
     pool: ActorPool | None = None
@@ -346,6 +338,21 @@ def train(cfg: Config, opts: TrainOptions, stop: threading.Event | None = None) 
         last_checkpoint=_newest_checkpoint(run_dir) or status["last_checkpoint"],
         actor_failures=list(pool.failed) if pool is not None else [],
     )
+
+
+def _prepare(cfg: Config, opts: TrainOptions, stop: threading.Event) -> tuple[Path, MetricsLog]:
+    """Checks the run can start, compiles its env kernels, hooks SIGINT/SIGTERM to `stop` and saves the
+    resolved config; returns (run folder, its metrics log)."""
+    from physhsi.envs.warmup import warm_up
+
+    _preflight(cfg, opts)
+    warm_up((cfg.task.name,))  # compiles the run's env kernels once here, not in every actor at once
+    if opts.learner and opts.eval_every_s:  # said once, up front
+        print(REMOTE_EVAL_WARNING.format(learner=opts.learner), file=sys.stderr, flush=True)
+    _install_signals(stop)
+    run_dir = Path(cfg.learner.run_dir)
+    save_config(cfg, run_dir / CONFIG_FILE)  # without the token: it comes from $PHYSHSI_TOKEN on resume
+    return run_dir, MetricsLog(run_dir)
 
 
 def _newest_checkpoint(run_dir: Path) -> str | None:
