@@ -43,6 +43,41 @@ class BvhData:
     frame_time: float
 
 
+class _Hierarchy:
+    """The joint tree of a BVH HIERARCHY section, built one tokenized line at a time."""
+
+    def __init__(self) -> None:
+        self.names: list[str] = []
+        self.parents: list[int] = []
+        self.offsets: list[list[float]] = []
+        self.channels: list[tuple[str, ...]] = []
+        self.stack: list[int] = []
+        self.in_end = 0  # depth counter inside "End Site" blocks, which carry no channels
+
+    def feed(self, tok: list[str]) -> None:
+        """Takes one non-empty line's tokens (ROOT/JOINT, End Site, OFFSET, CHANNELS, braces)."""
+        if tok[0] in ("ROOT", "JOINT"):
+            self.names.append(tok[1] if len(tok) > 1 else f"joint{len(self.names)}")
+            self.parents.append(self.stack[-1] if self.stack else -1)
+            self.offsets.append([0.0, 0.0, 0.0])
+            self.channels.append(())
+            self.stack.append(len(self.names) - 1)
+        elif tok[0] == "End":
+            self.in_end += 1
+        elif tok[0] == "OFFSET" and not self.in_end:
+            self.offsets[self.stack[-1]] = [float(v) for v in tok[1:4]]
+        elif tok[0] == "CHANNELS" and not self.in_end:
+            # Case differs between exporters (Xrotation, XROTATION): normalise to 'Xrotation'.
+            self.channels[self.stack[-1]] = tuple(
+                c[0].upper() + c[1:].lower() for c in tok[2 : 2 + int(tok[1])]
+            )
+        elif tok[0] == "}":
+            if self.in_end:
+                self.in_end -= 1
+            else:
+                self.stack.pop()
+
+
 def parse_bvh(path: str | Path) -> BvhData:
     """Returns the parsed BVH file at `path`; DataError naming the file and line on malformed input."""
     path = Path(path)
@@ -50,52 +85,30 @@ def parse_bvh(path: str | Path) -> BvhData:
         lines = path.read_text().splitlines()
     except (OSError, UnicodeDecodeError) as exc:
         raise DataError(f"{path}: cannot read BVH ({exc})") from exc
-    names: list[str] = []
-    parents: list[int] = []
-    offsets: list[list[float]] = []
-    channels: list[tuple[str, ...]] = []
-    stack: list[int] = []
-    in_end = 0  # depth counter inside "End Site" blocks, which carry no channels
+    tree = _Hierarchy()
     i = 0
     try:
         while i < len(lines):
             tok = lines[i].split()
             i += 1
-            if not tok or tok[0] == "HIERARCHY":
-                continue
-            if tok[0] in ("ROOT", "JOINT"):
-                names.append(tok[1] if len(tok) > 1 else f"joint{len(names)}")
-                parents.append(stack[-1] if stack else -1)
-                offsets.append([0.0, 0.0, 0.0])
-                channels.append(())
-                stack.append(len(names) - 1)
-            elif tok[0] == "End":
-                in_end += 1
-            elif tok[0] == "OFFSET" and not in_end:
-                offsets[stack[-1]] = [float(v) for v in tok[1:4]]
-            elif tok[0] == "CHANNELS" and not in_end:
-                # Case differs between exporters (Xrotation, XROTATION): normalise to 'Xrotation'.
-                channels[stack[-1]] = tuple(c[0].upper() + c[1:].lower() for c in tok[2 : 2 + int(tok[1])])
-            elif tok[0] == "}":
-                if in_end:
-                    in_end -= 1
-                else:
-                    stack.pop()
-            elif tok[0] == "MOTION":
+            if tok and tok[0] == "MOTION":
                 break
+            if tok and tok[0] != "HIERARCHY":
+                tree.feed(tok)
         while i < len(lines) and not lines[i].strip():
             i += 1
         n_frames, frame_time, frames = _read_motion(lines, i)
     except (IndexError, ValueError) as exc:
         raise DataError(f"{path}: malformed BVH near line {i + 1} ({exc})") from exc
-    n_chan = sum(len(c) for c in channels)
-    if not names or frames.ndim != 2 or frames.shape != (n_frames, n_chan):
+    n_chan = sum(len(c) for c in tree.channels)
+    if not tree.names or frames.ndim != 2 or frames.shape != (n_frames, n_chan):
         raise DataError(
             f"{path}: field 'MOTION' has {frames.shape} values, expected {n_frames} x {n_chan} channels"
         )
     if not 0 < frame_time < np.inf:
         raise DataError(f"{path}: field 'Frame Time' must be a positive number of seconds, got {frame_time}")
-    return BvhData(tuple(names), tuple(parents), np.array(offsets), tuple(channels), frames, frame_time)
+    names, parents, channels = tuple(tree.names), tuple(tree.parents), tuple(tree.channels)
+    return BvhData(names, parents, np.array(tree.offsets), channels, frames, frame_time)
 
 
 def _read_motion(lines: list[str], i: int) -> tuple[int, float, np.ndarray]:
