@@ -6,6 +6,8 @@ shopt -s nullglob
 for script in bench/*.py; do
   # Needs its own venv (.venv-rllib) and several minutes: `make bench-rllib` runs it.
   [[ "$script" == bench/rllib_compare.py ]] && continue
+  # A module the scripts share (bench/hopper_rollouts.py), not a benchmark of its own.
+  grep -q '^if __name__ == "__main__":' "$script" || continue
   echo "== $script"
   .venv/bin/python "$script" --quick
 done

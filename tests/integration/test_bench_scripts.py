@@ -18,8 +18,10 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-SCRIPTS = sorted((ROOT / "bench").glob("*.py"))
-FIRST_PARTY = ("physhsi", "learner", "actors", "transport", "launch", "protos", "bench")
+FILES = sorted((ROOT / "bench").glob("*.py"))
+# The benchmarks `make bench` runs (bench/run_all.sh): files with a __main__ block; the rest are modules they share.
+SCRIPTS = [p for p in FILES if 'if __name__ == "__main__":' in p.read_text()]
+FIRST_PARTY = ("physhsi", "learner", "actors", "transport", "launch", "protos", *(p.stem for p in FILES))
 # Needs its own venv (ray[rllib]); `make bench` skips it too (bench/run_all.sh).
 NOT_IN_MAKE_BENCH = {"rllib_compare.py"}
 
@@ -48,8 +50,11 @@ def _is_submodule(module: str, name: str) -> bool:
         return False
 
 
-@pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: p.name)
-def test_every_project_import_of_a_bench_script_resolves(script: Path) -> None:
+@pytest.mark.parametrize("script", FILES, ids=lambda p: p.name)
+def test_every_project_import_of_a_bench_script_resolves(
+    script: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.syspath_prepend(str(ROOT / "bench"))  # the scripts import their sibling modules so
     missing = []
     for module, name in _project_imports(script):
         if importlib.util.find_spec(module) is None:
@@ -78,6 +83,10 @@ def test_a_bench_script_parses_quick(script: Path) -> None:
     assert "--quick" in out.stdout, f"{script.name} has no --quick, which `make bench` passes"
 
 
-def test_the_import_reader_sees_function_local_imports() -> None:
+def test_the_import_reader_sees_function_local_and_sibling_imports() -> None:
     imports = _project_imports(ROOT / "bench" / "mechanism.py")
     assert ("learner.checkpoint", "load_learner") in imports  # imported inside check_style()
+    assert ("hopper_rollouts", "HopperCollector") in _project_imports(ROOT / "bench" / "ppo_vs_sb3.py")
+    assert "hopper_rollouts.py" not in {p.name for p in SCRIPTS} and "ppo_vs_sb3.py" in {
+        p.name for p in SCRIPTS
+    }
