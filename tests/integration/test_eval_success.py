@@ -6,6 +6,8 @@ back through `VecEnv.gather` (the same compiled gather a step ends with), as the
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import mujoco
 import numpy as np
 import pytest
@@ -32,22 +34,47 @@ def _horizontal(rng: np.random.Generator) -> np.ndarray:
     return np.array([np.cos(ang), np.sin(ang), 0.0])
 
 
-def _place_root(env: VecEnv, i: int, pos: np.ndarray) -> None:
+def _settle(env: VecEnv, i: int) -> None:
+    """Zeroes env i's velocities, recomputes its kinematics and gathers its state as a step would."""
     core = env.cores[i]
-    core.data.qpos[0:3] = pos
     core.data.qvel[:] = 0.0
     mujoco.mj_forward(core.model, core.data)
     env.gather(np.array([i]))
 
 
-def test_sit_success_at_019_not_021(rng: np.random.Generator) -> None:
-    env = _env("sit", 2)
+def _place_root(env: VecEnv, i: int, pos: np.ndarray) -> None:
+    """Moves env i's root (the pelvis) to `pos` (world)."""
+    env.cores[i].data.qpos[0:3] = pos
+    _settle(env, i)
+
+
+def _place_box(env: VecEnv, i: int, centre: np.ndarray) -> None:
+    """Moves the free box so that its bounding-box centre is at `centre` (world)."""
+    core = env.cores[i]
+    adr = core.scene.template.layout.object_qpos
+    offset = env.raw.box_center()[i] - core.data.qpos[adr : adr + 3]
+    core.data.qpos[adr : adr + 3] = centre - offset
+    _settle(env, i)
+
+
+@pytest.mark.parametrize(
+    ("task", "place"),
+    [
+        pytest.param("sit", _place_root, id="sit-root-within-020"),
+        pytest.param("carry", _place_box, id="carry-box-centre-within-020"),
+    ],
+)
+def test_success_at_019_not_021(
+    rng: np.random.Generator, task: str, place: Callable[[VecEnv, int, np.ndarray], None]
+) -> None:
+    """Sit succeeds with the root, carry with the box centre, within 0.20 m of the target."""
+    env = _env(task, 2)
     runner.reset_trials(env, [0, 1], seed=0)
     for i, d in enumerate([0.19, 0.21]):
-        _place_root(env, i, env.cores[i].targets_world[0] + d * _horizontal(rng))
+        place(env, i, env.cores[i].targets_world[0] + d * _horizontal(rng))
     success, precision = runner.success_and_precision(env.task, env.raw)
     assert success.tolist() == [True, False]
-    # The pelvis body origin is the root: the read-back distance is the placed one.
+    # The read-back distance is the placed one (for sit: the pelvis body origin is the root).
     np.testing.assert_allclose(precision, [0.19, 0.21], atol=1e-9)
     np.testing.assert_allclose(env.raw.body_pos[:, constants.PELVIS_ID], env.raw.root_pos, atol=1e-9)
 
@@ -65,27 +92,6 @@ def test_lie_needs_hip_and_head_within_030(rng: np.random.Generator) -> None:
     success, precision = runner.success_and_precision(env.task, env.raw)
     assert success.tolist() == [True, False, False]
     np.testing.assert_allclose(precision, [0.5 * (h + d) for h, d in cases], atol=1e-9)
-
-
-def _place_box(env: VecEnv, i: int, centre: np.ndarray) -> None:
-    """Moves the free box so that its bounding-box centre is at `centre` (world)."""
-    core = env.cores[i]
-    adr = core.scene.template.layout.object_qpos
-    offset = env.raw.box_center()[i] - core.data.qpos[adr : adr + 3]
-    core.data.qpos[adr : adr + 3] = centre - offset
-    core.data.qvel[:] = 0.0
-    mujoco.mj_forward(core.model, core.data)
-    env.gather(np.array([i]))
-
-
-def test_carry_success_is_box_centre_within_020(rng: np.random.Generator) -> None:
-    env = _env("carry", 2)
-    runner.reset_trials(env, [0, 1], seed=0)
-    for i, d in enumerate([0.19, 0.21]):
-        _place_box(env, i, env.cores[i].targets_world[0] + d * _horizontal(rng))
-    success, precision = runner.success_and_precision(env.task, env.raw)
-    assert success.tolist() == [True, False]
-    np.testing.assert_allclose(precision, [0.19, 0.21], atol=1e-9)
 
 
 def test_run_batch_keeps_the_first_success(rng: np.random.Generator) -> None:
