@@ -3,7 +3,9 @@ and control state that survives a learner restart through Redis."""
 
 from __future__ import annotations
 
+import contextlib
 import time
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -29,6 +31,20 @@ def _service(redis_url: str = "") -> tuple[LearnerService, SinkCore]:
     return LearnerService(core, opts).start(), core
 
 
+@contextlib.contextmanager
+def _registered(redis_url: str = "", host: str = "h") -> Iterator[tuple[LearnerService, LearnerClient]]:
+    """Yields a started service (`_service`) and a client that registered actor a0 (incarnation i0) on
+    `host`; closes the client and stops the service afterwards."""
+    service, _ = _service(redis_url)
+    client = LearnerClient(service.grpc_address)
+    try:
+        client.register("a0", host, M, "i0")
+        yield service, client
+    finally:
+        client.close()
+        service.stop()
+
+
 def _push(client: LearnerClient, seqs: range, inc: str = "i0") -> None:
     stream = client.fragment_stream(max_unacked=2)
     for seq in seqs:
@@ -47,26 +63,22 @@ def _wait_version(service: LearnerService, version: int) -> None:
 
 
 def test_grpc_subscribers_get_only_newer_versions() -> None:
-    service, _ = _service()
-    client = LearnerClient(service.grpc_address)
-    client.register("a0", "h", M, "i0")
-    sources = [client.weights(f"s{i}") for i in range(3)]
-    for src in sources:
-        snap = src.poll(-1, timeout=10)
-        assert snap is not None and snap.version == 0
-        assert np.array_equal(snap.arrays["net.0.weight"], ARRAYS["net.0.weight"])
-        assert src.poll(0, timeout=0.2) is None  # pull-gated: nothing newer than what we have
-    _push(client, range(2))
-    _wait_version(service, 2)
-    for src in sources:
-        snap = src.poll(0, timeout=10)
-        while snap is not None and snap.version < 2:
-            snap = src.poll(snap.version, timeout=10)
-        assert snap is not None and snap.version == 2 and int(snap.arrays["version"]) == 2
-        assert src.received <= 3  # versions 0..2 at most, never a repeat
-        src.close()
-    client.close()
-    service.stop()
+    with _registered() as (service, client):
+        sources = [client.weights(f"s{i}") for i in range(3)]
+        for src in sources:
+            snap = src.poll(-1, timeout=10)
+            assert snap is not None and snap.version == 0
+            assert np.array_equal(snap.arrays["net.0.weight"], ARRAYS["net.0.weight"])
+            assert src.poll(0, timeout=0.2) is None  # pull-gated: nothing newer than what we have
+        _push(client, range(2))
+        _wait_version(service, 2)
+        for src in sources:
+            snap = src.poll(0, timeout=10)
+            while snap is not None and snap.version < 2:
+                snap = src.poll(snap.version, timeout=10)
+            assert snap is not None and snap.version == 2 and int(snap.arrays["version"]) == 2
+            assert src.received <= 3  # versions 0..2 at most, never a repeat
+            src.close()
 
 
 @pytest.mark.redis
@@ -90,45 +102,37 @@ def test_redis_backend_is_atomic_and_pull_gated(redis_server: RedisServer) -> No
 
 @pytest.mark.redis
 def test_weights_flow_through_a_redis_restart(redis_server: RedisServer) -> None:  # noqa: F811
-    service, _ = _service(redis_server.url)
-    client = LearnerClient(service.grpc_address)
-    client.register("a0", "h", M, "i0")
-    source = RedisWeightSource(redis_client(redis_server.url), "t", poll_interval=0.05)
-    _push(client, range(2))
-    _wait_version(service, 2)
-    snap = source.poll(-1, timeout=5)
-    while snap is not None and snap.version < 2:
-        snap = source.poll(snap.version, timeout=5)
-    assert snap is not None and snap.version == 2
-    redis_server.stop()
-    _push(client, range(2, 4))  # the learner keeps training while Redis is down
-    _wait_version(service, 4)
-    assert source.poll(2, timeout=0.3) is None  # subscriber rides out the outage without raising
-    redis_server.start()  # comes back EMPTY (no persistence): the learner must repair it
-    snap = source.poll(2, timeout=10)
-    assert snap is not None and snap.version == 4
-    raw = redis_server.client()
-    deadline = time.monotonic() + 10
-    while not raw.hexists("t:actors", "a0"):  # the control mirror is rewritten too
-        assert time.monotonic() < deadline
-        time.sleep(0.05)
-    _push(client, range(4, 5))
-    snap = source.poll(4, timeout=10)
-    assert snap is not None and snap.version == 5
-    source.close()
-    client.close()
-    service.stop()
+    with _registered(redis_server.url) as (service, client):
+        source = RedisWeightSource(redis_client(redis_server.url), "t", poll_interval=0.05)
+        _push(client, range(2))
+        _wait_version(service, 2)
+        snap = source.poll(-1, timeout=5)
+        while snap is not None and snap.version < 2:
+            snap = source.poll(snap.version, timeout=5)
+        assert snap is not None and snap.version == 2
+        redis_server.stop()
+        _push(client, range(2, 4))  # the learner keeps training while Redis is down
+        _wait_version(service, 4)
+        assert source.poll(2, timeout=0.3) is None  # subscriber rides out the outage without raising
+        redis_server.start()  # comes back EMPTY (no persistence): the learner must repair it
+        snap = source.poll(2, timeout=10)
+        assert snap is not None and snap.version == 4
+        raw = redis_server.client()
+        deadline = time.monotonic() + 10
+        while not raw.hexists("t:actors", "a0"):  # the control mirror is rewritten too
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        _push(client, range(4, 5))
+        snap = source.poll(4, timeout=10)
+        assert snap is not None and snap.version == 5
+        source.close()
 
 
 @pytest.mark.redis
 def test_control_state_survives_learner_restart(redis_server: RedisServer) -> None:  # noqa: F811
-    service, _ = _service(redis_server.url)
-    client = LearnerClient(service.grpc_address)
-    client.register("a0", "host-a", M, "i0")
-    reply = client.control(desired_actors=7, paused=True)
-    assert (reply.desired_actors, reply.paused) == (7, True)
-    client.close()
-    service.stop()
+    with _registered(redis_server.url, host="host-a") as (_, client):
+        reply = client.control(desired_actors=7, paused=True)
+        assert (reply.desired_actors, reply.paused) == (7, True)
     second, _ = _service(redis_server.url)
     client = LearnerClient(second.grpc_address)
     beat = client.heartbeat("a0", "i0", 0)
