@@ -47,12 +47,6 @@ def test_unknown_key_names_path_and_file(tmp_path: Path) -> None:
     assert str(path) in msg and "ppo.learnin_rate" in msg and "learning_rate" in msg
 
 
-def test_unknown_section(tmp_path: Path) -> None:
-    path = _write(tmp_path, "pop:\n  gamma: 0.9\n")
-    with pytest.raises(ConfigError, match=r"unknown config key 'pop'"):
-        load_config(path)
-
-
 @pytest.mark.parametrize(
     ("text", "fragment"),
     [
@@ -63,13 +57,16 @@ def test_unknown_section(tmp_path: Path) -> None:
         ("scene:\n  object_scale: [0.8]\n", "scene.object_scale: expected a list of 2 values"),
         ("ppo: 3\n", "ppo: expected a mapping"),
         ("- 1\n- 2\n", "top level must be a mapping"),
+        pytest.param("pop:\n  gamma: 0.9\n", "unknown config key 'pop'", id="unknown-section"),
+        pytest.param("ppo:\n  epochs: 0\n", "ppo.epochs = 0", id="value-invariant"),
     ],
 )
-def test_type_errors_name_the_key(tmp_path: Path, text: str, fragment: str) -> None:
+def test_file_errors_name_the_file_then_the_key(tmp_path: Path, text: str, fragment: str) -> None:
+    """Type errors, unknown sections and value invariants in a file: `<file>: <what is wrong>`."""
     path = _write(tmp_path, text)
     with pytest.raises(ConfigError) as err:
         load_config(path)
-    assert fragment in str(err.value) and str(path) in str(err.value)
+    assert str(err.value).startswith(f"{path}: {fragment}"), str(err.value)
 
 
 def test_int_is_accepted_for_float() -> None:
@@ -174,12 +171,6 @@ def test_value_invariants_name_the_key(override: str, fragment: str) -> None:
         load_config(overrides=[override])
     msg = str(err.value)
     assert fragment in msg and "\n" not in msg
-
-
-def test_value_invariants_name_the_file(tmp_path: Path) -> None:
-    path = _write(tmp_path, "ppo:\n  epochs: 0\n")
-    with pytest.raises(ConfigError, match=rf"{path}: ppo\.epochs = 0"):
-        load_config(path)
 
 
 @pytest.mark.parametrize(
