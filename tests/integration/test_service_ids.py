@@ -6,6 +6,7 @@ windows, stats rows); registrations that stop heartbeating expire with all their
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import json
 import logging
@@ -38,13 +39,22 @@ def _service(sets: dict[str, object] | None = None) -> LearnerService:
     ).start()
 
 
+@contextlib.contextmanager
+def _serving(sets: dict[str, object] | None = None) -> Iterator[tuple[LearnerService, LearnerClient]]:
+    """Yields a started service (`_service(sets)`) and a client of it; closes both afterwards."""
+    service = _service(sets)
+    client = LearnerClient(service.grpc_address)
+    try:
+        yield service, client
+    finally:
+        client.close()
+        service.stop()
+
+
 @pytest.fixture
 def served() -> Iterator[tuple[LearnerService, LearnerClient]]:
-    service = _service()
-    client = LearnerClient(service.grpc_address)
-    yield service, client
-    client.close()
-    service.stop()
+    with _serving() as (service, client):
+        yield service, client
 
 
 def _msg(actor: str = "a0", inc: str = "i0", seq: int = 0) -> fragment_pb2.TrajectoryFragment:
@@ -146,9 +156,7 @@ def test_rejected_fragments_with_distinct_2mb_ids_do_not_grow_the_learner(
 
 
 def test_registrations_that_stop_heartbeating_expire_with_their_state() -> None:
-    service = _service({"actors.expire_after_seconds": 1.0})
-    client = LearnerClient(service.grpc_address)
-    try:
+    with _serving({"actors.expire_after_seconds": 1.0}) as (service, client):
         client.register("quiet", "h", M, "i0")
         client.register("alive", "h", M, "i0")
         assert _stream_error(client, _msg(actor="quiet")) is None
@@ -166,15 +174,10 @@ def test_registrations_that_stop_heartbeating_expire_with_their_state() -> None:
         assert err.code() == grpc.StatusCode.FAILED_PRECONDITION  # retryable, not fatal to the actor
         client.register("quiet", "h", M, "i0")
         assert _stream_error(client, _msg(actor="quiet", seq=1)) is None
-    finally:
-        client.close()
-        service.stop()
 
 
 def test_expiry_also_removes_the_redis_copy(redis_server: RedisServer) -> None:  # noqa: F811
-    service = _service({"actors.expire_after_seconds": 0.5, "service.redis_url": redis_server.url})
-    client = LearnerClient(service.grpc_address)
-    try:
+    with _serving({"actors.expire_after_seconds": 0.5, "service.redis_url": redis_server.url}) as (_, client):
         client.register("quiet", "h", M, "i0")
         client.register("alive", "h", M, "i0")
         assert redis_server.client().hkeys("physhsi:actors") != []
@@ -183,9 +186,6 @@ def test_expiry_also_removes_the_redis_copy(redis_server: RedisServer) -> None: 
             assert time.monotonic() < deadline, "the expired record stayed in redis"
             client.heartbeat("alive", "i0", 0)
             time.sleep(0.1)
-    finally:
-        client.close()
-        service.stop()
     restarted = _service({"service.redis_url": redis_server.url})  # a learner restart does not bring it back
     try:
         assert [r.actor_id for r in restarted.control.actors()] == ["alive"]
@@ -194,9 +194,7 @@ def test_expiry_also_removes_the_redis_copy(redis_server: RedisServer) -> None: 
 
 
 def test_registered_actor_count_is_capped() -> None:
-    service = _service({"service.max_registered_actors": 2})
-    client = LearnerClient(service.grpc_address)
-    try:
+    with _serving({"service.max_registered_actors": 2}) as (service, client):
         client.register("a0", "h", M, "i0")
         client.register("a1", "h", M, "i0")
         with pytest.raises(grpc.RpcError) as info:
@@ -205,9 +203,6 @@ def test_registered_actor_count_is_capped() -> None:
         assert "service.max_registered_actors=2" in (info.value.details() or "")
         reply = client.register("a1", "h", M, "i1")  # a known id may re-register (a restart)
         assert reply.restarts == 1 and len(service.control.actors()) == 2
-    finally:
-        client.close()
-        service.stop()
 
 
 def test_a_new_incarnation_drops_the_old_seq_window(served: tuple[LearnerService, LearnerClient]) -> None:
@@ -222,9 +217,7 @@ def test_a_new_incarnation_drops_the_old_seq_window(served: tuple[LearnerService
 def test_an_expired_actor_re_registers_and_loses_no_fragment() -> None:
     """The real FragmentStream: a fragment sent after the registration expired is delivered once the
     stream's reconnect hook has registered again (FAILED_PRECONDITION is retried, not fatal)."""
-    service = _service({"actors.expire_after_seconds": 0.5})
-    client = LearnerClient(service.grpc_address)
-    try:
+    with _serving({"actors.expire_after_seconds": 0.5}) as (service, client):
         stream = client.fragment_stream(2, register=("sleepy", "h", M, "i0"))  # registers on connect
         stream.send(_msg(actor="sleepy", seq=0))
         assert stream.flush(timeout=10.0) and stream.results["ACK_RESULT_ACCEPTED"] == 1
@@ -237,9 +230,6 @@ def test_an_expired_actor_re_registers_and_loses_no_fragment() -> None:
         assert stream.results["ACK_RESULT_ACCEPTED"] == 2 and stream.reconnects >= 1
         assert [r.actor_id for r in service.control.actors()] == ["sleepy"]
         stream.close()
-    finally:
-        client.close()
-        service.stop()
 
 
 def _record(actor_id: str, **kw: object) -> str:
