@@ -3,6 +3,7 @@ staleness, registration, bad fragments that do not disturb the learner, and rese
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from collections.abc import Iterator
@@ -46,15 +47,27 @@ def _wait(pred: object, timeout: float = 10.0) -> bool:
     return False
 
 
+@contextlib.contextmanager
+def _registered(
+    core: SinkCore, sets: dict[str, object] | None = None, host: str = "h"
+) -> Iterator[tuple[LearnerService, LearnerClient]]:
+    """Yields a started service on `core` (`_service`) and a client that registered actor a0 (incarnation
+    i0) on `host`; closes the client and stops the service afterwards."""
+    service = _service(core, sets)
+    client = LearnerClient(service.grpc_address)
+    try:
+        client.register("a0", host, M, "i0")
+        yield service, client
+    finally:
+        client.close()
+        service.stop()
+
+
 @pytest.fixture
 def svc() -> Iterator[tuple[LearnerService, SinkCore, LearnerClient]]:
     core = _core(batch_samples=3 * T * M)
-    service = _service(core)
-    client = LearnerClient(service.grpc_address)
-    client.register("a0", "host-a", M, "i0")
-    yield service, core, client
-    client.close()
-    service.stop()
+    with _registered(core, host="host-a") as (service, client):
+        yield service, core, client
 
 
 def test_fragments_arrive_in_order_and_train(svc: tuple[LearnerService, SinkCore, LearnerClient]) -> None:
@@ -89,35 +102,33 @@ class GatedCore(SinkCore):
 
 def test_backpressure_caps_unacked_fragments_at_k() -> None:
     core, k, queue_size, total = GatedCore(), 3, 2, 14
-    service = _service(
-        core, {"service.ingest_queue_fragments": queue_size, "actors.max_unacked_fragments": k}
-    )
-    client = LearnerClient(service.grpc_address)
-    client.register("a0", "h", M, "i0")
-    stream = client.fragment_stream(max_unacked=k)
-    sent: list[int] = []
+    sets: dict[str, object] = {
+        "service.ingest_queue_fragments": queue_size,
+        "actors.max_unacked_fragments": k,
+    }
+    with _registered(core, sets) as (service, client):
+        stream = client.fragment_stream(max_unacked=k)
+        sent: list[int] = []
 
-    def produce() -> None:
-        for i in range(total):
-            stream.send(_frag(i), timeout=30)
-            sent.append(i)
+        def produce() -> None:
+            for i in range(total):
+                stream.send(_frag(i), timeout=30)
+                sent.append(i)
 
-    producer = threading.Thread(target=produce)
-    producer.start()
-    # learner holds 1 (in ingest) + queue_size acked; then the client can have only k more in flight
-    assert _wait(lambda: len(sent) == 1 + queue_size + k)
-    time.sleep(0.5)  # the producer must stay blocked: no credit while the learner is stuck
-    assert len(sent) == 1 + queue_size + k and stream.unacked == k and producer.is_alive()
-    assert service.status()["queue"]["depth"] == queue_size
-    core.gate.set()
-    producer.join(timeout=30)
-    assert stream.flush(timeout=30)
-    assert stream.max_in_flight == k
-    assert _wait(lambda: len(core.fragments) == total)
-    assert [f.seq for f in core.fragments] == list(range(total))  # nothing lost, nothing reordered
-    stream.close()
-    client.close()
-    service.stop()
+        producer = threading.Thread(target=produce)
+        producer.start()
+        # learner holds 1 (in ingest) + queue_size acked; then the client can have only k more in flight
+        assert _wait(lambda: len(sent) == 1 + queue_size + k)
+        time.sleep(0.5)  # the producer must stay blocked: no credit while the learner is stuck
+        assert len(sent) == 1 + queue_size + k and stream.unacked == k and producer.is_alive()
+        assert service.status()["queue"]["depth"] == queue_size
+        core.gate.set()
+        producer.join(timeout=30)
+        assert stream.flush(timeout=30)
+        assert stream.max_in_flight == k
+        assert _wait(lambda: len(core.fragments) == total)
+        assert [f.seq for f in core.fragments] == list(range(total))  # nothing lost, nothing reordered
+        stream.close()
 
 
 def test_duplicates_are_acked_but_ignored(svc: tuple[LearnerService, SinkCore, LearnerClient]) -> None:
@@ -135,21 +146,17 @@ def test_duplicates_are_acked_but_ignored(svc: tuple[LearnerService, SinkCore, L
 def test_stale_and_future_versions_are_dropped_and_counted() -> None:
     core = _core()
     core.version = 10  # the learner is at version 10; max_policy_lag = 4
-    service = _service(core, {"ppo.max_policy_lag": 4})
-    client = LearnerClient(service.grpc_address)
-    client.register("a0", "h", M, "i0")
-    stream = client.fragment_stream(max_unacked=1)
-    for seq, version in enumerate((5, 6, 10, 11)):
-        stream.send(_frag(seq, version), timeout=10)
-    assert stream.flush(timeout=10)
-    assert stream.results == {"ACK_RESULT_STALE": 2, "ACK_RESULT_ACCEPTED": 2}
-    assert _wait(lambda: [f.policy_version for f in core.fragments] == [6, 10])
-    status = service.status()
-    assert status["fragments"]["stale_dropped"] == 2
-    assert status["actors"][0]["stale_dropped"] == 2 and status["actors"][0]["policy_lag"] == 0
-    stream.close()
-    client.close()
-    service.stop()
+    with _registered(core, {"ppo.max_policy_lag": 4}) as (service, client):
+        stream = client.fragment_stream(max_unacked=1)
+        for seq, version in enumerate((5, 6, 10, 11)):
+            stream.send(_frag(seq, version), timeout=10)
+        assert stream.flush(timeout=10)
+        assert stream.results == {"ACK_RESULT_STALE": 2, "ACK_RESULT_ACCEPTED": 2}
+        assert _wait(lambda: [f.policy_version for f in core.fragments] == [6, 10])
+        status = service.status()
+        assert status["fragments"]["stale_dropped"] == 2
+        assert status["actors"][0]["stale_dropped"] == 2 and status["actors"][0]["policy_lag"] == 0
+        stream.close()
 
 
 def test_unregistered_actor_is_rejected(svc: tuple[LearnerService, SinkCore, LearnerClient]) -> None:
