@@ -131,19 +131,32 @@ def test_safe_pickle_loads_plain_containers(tmp_path: Path) -> None:
     assert pickle.HIGHEST_PROTOCOL >= 2
 
 
-def test_dataset_yaml_errors_name_the_entry(tmp_path: Path, rng: np.random.Generator) -> None:
+def test_dataset_yaml_lists_resolved_files_and_weights(tmp_path: Path, rng: np.random.Generator) -> None:
     save_clip(_clip(rng), tmp_path / "a.npz")
     ok = tmp_path / "ok.yaml"
     ok.write_text("- {file: a.npz, weight: 2}\n")
     assert read_dataset(ok) == [((tmp_path / "a.npz").resolve(), 2.0)]
+
+
+@pytest.mark.parametrize(
+    ("text", "error"),
+    [
+        pytest.param(
+            "motions:\n  - {file: a.npz}\n  - {file: missing.npz}\n",
+            r"bad\.yaml: motions\[1\]\.file 'missing\.npz'",
+            id="missing-file",
+        ),
+        pytest.param("- {file: a.npz, weight: -1}\n", r"motions\[0\]\.weight", id="negative-weight"),
+    ],
+)
+def test_dataset_yaml_errors_name_the_entry(
+    tmp_path: Path, rng: np.random.Generator, text: str, error: str
+) -> None:
+    save_clip(_clip(rng), tmp_path / "a.npz")
     bad = tmp_path / "bad.yaml"
-    bad.write_text("motions:\n  - {file: a.npz}\n  - {file: missing.npz}\n")
-    with pytest.raises(DataError, match=r"bad\.yaml: motions\[1\]\.file 'missing\.npz'"):
+    bad.write_text(text)
+    with pytest.raises(DataError, match=error):
         read_dataset(bad)
-    neg = tmp_path / "neg.yaml"
-    neg.write_text("- {file: a.npz, weight: -1}\n")
-    with pytest.raises(DataError, match=r"motions\[0\]\.weight"):
-        read_dataset(neg)
 
 
 def test_sliced_clip_keeps_object_in_sync(rng: np.random.Generator) -> None:
