@@ -6,7 +6,6 @@ windows, stats rows); registrations that stop heartbeating expire with all their
 
 from __future__ import annotations
 
-import contextlib
 import gc
 import json
 import logging
@@ -25,6 +24,7 @@ from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.cli.main import main as cli_main
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
 from tests.support.redis_server import RedisServer, redis_server  # noqa: F401  (fixture)
+from tests.support.service_client import serving
 from tests.support.service_options import service_options
 from transport.client import LearnerClient
 from transport.codec import encode_fragment
@@ -39,21 +39,10 @@ def _service(sets: dict[str, object] | None = None) -> LearnerService:
     ).start()
 
 
-@contextlib.contextmanager
-def _serving(sets: dict[str, object] | None = None) -> Iterator[tuple[LearnerService, LearnerClient]]:
-    """Yields a started service (`_service(sets)`) and a client of it; closes both afterwards."""
-    service = _service(sets)
-    client = LearnerClient(service.grpc_address)
-    try:
-        yield service, client
-    finally:
-        client.close()
-        service.stop()
-
-
 @pytest.fixture
 def served() -> Iterator[tuple[LearnerService, LearnerClient]]:
-    with _serving() as (service, client):
+    service = _service()
+    with serving(service) as client:
         yield service, client
 
 
@@ -156,7 +145,8 @@ def test_rejected_fragments_with_distinct_2mb_ids_do_not_grow_the_learner(
 
 
 def test_registrations_that_stop_heartbeating_expire_with_their_state() -> None:
-    with _serving({"actors.expire_after_seconds": 1.0}) as (service, client):
+    service = _service({"actors.expire_after_seconds": 1.0})
+    with serving(service) as client:
         client.register("quiet", "h", M, "i0")
         client.register("alive", "h", M, "i0")
         assert _stream_error(client, _msg(actor="quiet")) is None
@@ -177,7 +167,9 @@ def test_registrations_that_stop_heartbeating_expire_with_their_state() -> None:
 
 
 def test_expiry_also_removes_the_redis_copy(redis_server: RedisServer) -> None:  # noqa: F811
-    with _serving({"actors.expire_after_seconds": 0.5, "service.redis_url": redis_server.url}) as (_, client):
+    with serving(
+        _service({"actors.expire_after_seconds": 0.5, "service.redis_url": redis_server.url})
+    ) as client:
         client.register("quiet", "h", M, "i0")
         client.register("alive", "h", M, "i0")
         assert redis_server.client().hkeys("physhsi:actors") != []
@@ -194,7 +186,8 @@ def test_expiry_also_removes_the_redis_copy(redis_server: RedisServer) -> None: 
 
 
 def test_registered_actor_count_is_capped() -> None:
-    with _serving({"service.max_registered_actors": 2}) as (service, client):
+    service = _service({"service.max_registered_actors": 2})
+    with serving(service) as client:
         client.register("a0", "h", M, "i0")
         client.register("a1", "h", M, "i0")
         with pytest.raises(grpc.RpcError) as info:
@@ -217,7 +210,8 @@ def test_a_new_incarnation_drops_the_old_seq_window(served: tuple[LearnerService
 def test_an_expired_actor_re_registers_and_loses_no_fragment() -> None:
     """The real FragmentStream: a fragment sent after the registration expired is delivered once the
     stream's reconnect hook has registered again (FAILED_PRECONDITION is retried, not fatal)."""
-    with _serving({"actors.expire_after_seconds": 0.5}) as (service, client):
+    service = _service({"actors.expire_after_seconds": 0.5})
+    with serving(service) as client:
         stream = client.fragment_stream(2, register=("sleepy", "h", M, "i0"))  # registers on connect
         stream.send(_msg(actor="sleepy", seq=0))
         assert stream.flush(timeout=10.0) and stream.results["ACK_RESULT_ACCEPTED"] == 1

@@ -3,7 +3,6 @@ staleness, registration, bad fragments that do not disturb the learner, and rese
 
 from __future__ import annotations
 
-import contextlib
 import threading
 import time
 from collections.abc import Iterator
@@ -16,6 +15,7 @@ from learner.service.server import LearnerService
 from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.fragment import Fragment
+from tests.support.service_client import serving
 from tests.support.service_options import service_options
 from transport.client import LearnerClient, LearnerRejected
 from transport.codec import encode_fragment
@@ -47,26 +47,11 @@ def _wait(pred: object, timeout: float = 10.0) -> bool:
     return False
 
 
-@contextlib.contextmanager
-def _registered(
-    core: SinkCore, sets: dict[str, object] | None = None, host: str = "h"
-) -> Iterator[tuple[LearnerService, LearnerClient]]:
-    """Yields a started service on `core` (`_service`) and a client that registered actor a0 (incarnation
-    i0) on `host`; closes the client and stops the service afterwards."""
-    service = _service(core, sets)
-    client = LearnerClient(service.grpc_address)
-    try:
-        client.register("a0", host, M, "i0")
-        yield service, client
-    finally:
-        client.close()
-        service.stop()
-
-
 @pytest.fixture
 def svc() -> Iterator[tuple[LearnerService, SinkCore, LearnerClient]]:
     core = _core(batch_samples=3 * T * M)
-    with _registered(core, host="host-a") as (service, client):
+    service = _service(core)
+    with serving(service, ("a0", "host-a", M, "i0")) as client:
         yield service, core, client
 
 
@@ -106,7 +91,8 @@ def test_backpressure_caps_unacked_fragments_at_k() -> None:
         "service.ingest_queue_fragments": queue_size,
         "actors.max_unacked_fragments": k,
     }
-    with _registered(core, sets) as (service, client):
+    service = _service(core, sets)
+    with serving(service, ("a0", "h", M, "i0")) as client:
         stream = client.fragment_stream(max_unacked=k)
         sent: list[int] = []
 
@@ -146,7 +132,8 @@ def test_duplicates_are_acked_but_ignored(svc: tuple[LearnerService, SinkCore, L
 def test_stale_and_future_versions_are_dropped_and_counted() -> None:
     core = _core()
     core.version = 10  # the learner is at version 10; max_policy_lag = 4
-    with _registered(core, {"ppo.max_policy_lag": 4}) as (service, client):
+    service = _service(core, {"ppo.max_policy_lag": 4})
+    with serving(service, ("a0", "h", M, "i0")) as client:
         stream = client.fragment_stream(max_unacked=1)
         for seq, version in enumerate((5, 6, 10, 11)):
             stream.send(_frag(seq, version), timeout=10)

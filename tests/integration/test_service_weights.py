@@ -3,9 +3,7 @@ and control state that survives a learner restart through Redis."""
 
 from __future__ import annotations
 
-import contextlib
 import time
-from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -14,6 +12,7 @@ from learner.service.server import LearnerService
 from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from tests.support.redis_server import RedisServer, redis_server  # noqa: F401  (fixture)
+from tests.support.service_client import serving
 from tests.support.service_options import service_options
 from transport.client import LearnerClient
 from transport.codec import encode_fragment
@@ -29,20 +28,6 @@ def _service(redis_url: str = "") -> tuple[LearnerService, SinkCore]:
             "service.redis_url": redis_url, "service.redis_prefix": "t", "ppo.max_policy_lag": 1000}  # fmt: skip
     opts = service_options(OBS, AMP, sets)
     return LearnerService(core, opts).start(), core
-
-
-@contextlib.contextmanager
-def _registered(redis_url: str = "", host: str = "h") -> Iterator[tuple[LearnerService, LearnerClient]]:
-    """Yields a started service (`_service`) and a client that registered actor a0 (incarnation i0) on
-    `host`; closes the client and stops the service afterwards."""
-    service, _ = _service(redis_url)
-    client = LearnerClient(service.grpc_address)
-    try:
-        client.register("a0", host, M, "i0")
-        yield service, client
-    finally:
-        client.close()
-        service.stop()
 
 
 def _push(client: LearnerClient, seqs: range, inc: str = "i0") -> None:
@@ -63,7 +48,8 @@ def _wait_version(service: LearnerService, version: int) -> None:
 
 
 def test_grpc_subscribers_get_only_newer_versions() -> None:
-    with _registered() as (service, client):
+    service, _ = _service()
+    with serving(service, ("a0", "h", M, "i0")) as client:
         sources = [client.weights(f"s{i}") for i in range(3)]
         for src in sources:
             snap = src.poll(-1, timeout=10)
@@ -102,7 +88,8 @@ def test_redis_backend_is_atomic_and_pull_gated(redis_server: RedisServer) -> No
 
 @pytest.mark.redis
 def test_weights_flow_through_a_redis_restart(redis_server: RedisServer) -> None:  # noqa: F811
-    with _registered(redis_server.url) as (service, client):
+    service, _ = _service(redis_server.url)
+    with serving(service, ("a0", "h", M, "i0")) as client:
         source = RedisWeightSource(redis_client(redis_server.url), "t", poll_interval=0.05)
         _push(client, range(2))
         _wait_version(service, 2)
@@ -130,15 +117,13 @@ def test_weights_flow_through_a_redis_restart(redis_server: RedisServer) -> None
 
 @pytest.mark.redis
 def test_control_state_survives_learner_restart(redis_server: RedisServer) -> None:  # noqa: F811
-    with _registered(redis_server.url, host="host-a") as (_, client):
+    with serving(_service(redis_server.url)[0], ("a0", "host-a", M, "i0")) as client:
         reply = client.control(desired_actors=7, paused=True)
         assert (reply.desired_actors, reply.paused) == (7, True)
     second, _ = _service(redis_server.url)
-    client = LearnerClient(second.grpc_address)
-    beat = client.heartbeat("a0", "i0", 0)
-    assert beat.known and beat.paused and beat.desired_actors == 7  # no re-register needed
-    assert client.register("a0", "host-a", M, "i1").restarts == 1  # a new incarnation is one restart
-    actors = second.status()["actors"]
-    assert [(a["id"], a["host"], a["restarts"]) for a in actors] == [("a0", "host-a", 1)]
-    client.close()
-    second.stop()
+    with serving(second) as client:
+        beat = client.heartbeat("a0", "i0", 0)
+        assert beat.known and beat.paused and beat.desired_actors == 7  # no re-register needed
+        assert client.register("a0", "host-a", M, "i1").restarts == 1  # a new incarnation is one restart
+        actors = second.status()["actors"]
+        assert [(a["id"], a["host"], a["restarts"]) for a in actors] == [("a0", "host-a", 1)]
