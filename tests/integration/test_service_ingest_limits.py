@@ -18,10 +18,11 @@ import pytest
 from learner.service.server import LearnerService
 from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
-from learner.service.wire import HEALTH_SERVICE_NAME, METHODS, SERVICE_NAME
+from learner.service.wire import METHODS
 from physhsi.config import load_config
 from physhsi.fragment import ValueBounds
 from protos.physhsi.v1 import fragment_pb2, health_pb2, learner_pb2
+from tests.support.service_client import serving
 from tests.support.service_options import service_options
 from tests.support.train_support import wait_for
 from transport.client import LearnerClient
@@ -29,6 +30,8 @@ from transport.codec import encode_fragment, encode_tensor
 
 OBS, AMP, T, M = 10, 16, 4, 2
 Mutation = Callable[[fragment_pb2.TrajectoryFragment], None]
+# (service, method) of every RPC the server registers: the learner's and Health's
+EVERY_RPC = [(rpc, method) for rpc, table in METHODS.items() for method in table]
 
 
 @pytest.fixture
@@ -36,11 +39,8 @@ def served() -> Iterator[tuple[LearnerService, SinkCore, LearnerClient]]:
     core = SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=100)
     sets = {"service.status_port": -1, "service.max_fragments_per_second_per_actor": 0.0}
     service = LearnerService(core, service_options(OBS, AMP, sets)).start()
-    client = LearnerClient(service.grpc_address)
-    client.register("a0", "h", M, "i0")
-    yield service, core, client
-    client.close()
-    service.stop()
+    with serving(service, ("a0", "h", M, "i0")) as client:
+        yield service, core, client
 
 
 def _msg(seq: int = 0, episodes: bool = False) -> fragment_pb2.TrajectoryFragment:
@@ -176,11 +176,7 @@ def _raw_call(service: LearnerService, rpc: str, method: str, payload: bytes) ->
     raise AssertionError(f"{method} accepted garbage bytes")
 
 
-@pytest.mark.parametrize(
-    ("rpc", "method"),
-    [(SERVICE_NAME, "StreamFragments"), (SERVICE_NAME, "Register"), (SERVICE_NAME, "SubscribeWeights"),
-     (HEALTH_SERVICE_NAME, "Check"), (HEALTH_SERVICE_NAME, "Watch")],
-)  # fmt: skip
+@pytest.mark.parametrize(("rpc", "method"), EVERY_RPC)
 def test_garbage_protobuf_bytes_are_invalid_argument_and_counted(
     served: tuple[LearnerService, SinkCore, LearnerClient], rpc: str, method: str
 ) -> None:

@@ -16,6 +16,7 @@ from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.errors import ConfigError, DataError
 from protos.physhsi.v1 import fragment_pb2
+from tests.support.service_client import serving
 from tests.support.service_options import service_options
 from transport.client import LearnerClient, LearnerRejected
 from transport.codec import FRAGMENT_SCHEMA_VERSION, encode_fragment, encode_tensor
@@ -154,19 +155,16 @@ def test_malformed_fragments_get_invalid_argument(
     mutate: Callable[[fragment_pb2.TrajectoryFragment], None], field: str
 ) -> None:
     service = _service({"service.status_port": -1})
-    client = LearnerClient(service.grpc_address)
-    client.register("a0", "h", M, "i0")
-    bad = _msg(1)
-    mutate(bad)
-    with pytest.raises(grpc.RpcError) as info:
-        list(client.stub.StreamFragments(iter([_msg(0), bad])))
-    assert info.value.code() == grpc.StatusCode.INVALID_ARGUMENT
-    assert f"'{field}'" in (info.value.details() or "")
-    status = service.status()
-    assert status["fragments"]["rejected"] == 1 and status["fragments"]["fragments_accepted"] == 1
-    assert status["actors"][0]["rejects"] == 1
-    client.close()
-    service.stop()
+    with serving(service, ("a0", "h", M, "i0")) as client:
+        bad = _msg(1)
+        mutate(bad)
+        with pytest.raises(grpc.RpcError) as info:
+            list(client.stub.StreamFragments(iter([_msg(0), bad])))
+        assert info.value.code() == grpc.StatusCode.INVALID_ARGUMENT
+        assert f"'{field}'" in (info.value.details() or "")
+        status = service.status()
+        assert status["fragments"]["rejected"] == 1 and status["fragments"]["fragments_accepted"] == 1
+        assert status["actors"][0]["rejects"] == 1
 
 
 def test_rate_limit_per_actor() -> None:
