@@ -8,12 +8,8 @@ scripts ran shows the chart point counts and the actor table. A screenshot is ke
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
 import threading
 import time
-import urllib.error
-import urllib.request
 from collections.abc import Iterator
 from html.parser import HTMLParser
 from pathlib import Path
@@ -27,44 +23,11 @@ from learner.service.server import LearnerService, ServiceOptions
 from learner.service.sink_learner import SinkCore
 from learner.service.synthetic import mlp_arrays
 from physhsi.config import load_config
+from tests.support.browser import browse, http_get
 from tests.support.service_options import service_options
 
 TOKEN = "dash-board-token"
 FRAGMENTS = 28  # smoke config: 8 steps x 2 envs per fragment, 128 samples per update -> 3 updates
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]  # fmt: skip
-
-
-def _get(url: str, token: str = "") -> tuple[int, dict[str, str], bytes]:
-    headers = {"Authorization": f"Bearer {token}"} if token else {}
-    try:
-        with urllib.request.urlopen(urllib.request.Request(url, headers=headers), timeout=10) as resp:
-            return int(resp.status), dict(resp.headers), resp.read()
-    except urllib.error.HTTPError as exc:
-        return int(exc.code), dict(exc.headers), exc.read()
-
-
-def _chromium() -> str:
-    path = shutil.which("chromium")
-    if path is None:
-        pytest.fail("chromium is not installed: the dashboard test needs Debian's `chromium` "
-                    "(run `bash deploy/install-system-deps.sh` as root)")  # fmt: skip
-    return path
-
-
-def _browse(url: str, profile: Path, *extra: str) -> str:
-    """Runs headless Chromium on `url` for 5 s of virtual time; returns its stdout (the DOM with --dump-dom)."""
-    cmd = [
-        _chromium(),
-        *CHROMIUM_FLAGS,
-        f"--user-data-dir={profile}",
-        "--virtual-time-budget=5000",
-        *extra,
-        url,
-    ]
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
-    assert done.returncode == 0, f"chromium failed ({done.returncode}): {done.stderr[-2000:]}"
-    return done.stdout
 
 
 class _Dom(HTMLParser):
@@ -134,13 +97,13 @@ def trained(repo_root: Path, tmp_path: Path) -> Iterator[LearnerService]:
 @pytest.mark.slow
 def test_dashboard_shows_live_training(trained: LearnerService, repo_root: Path, tmp_path: Path) -> None:
     base = f"http://{trained.status_address}"
-    code, _, body = _get(f"{base}/history", TOKEN)
+    code, _, body = http_get(f"{base}/history", TOKEN)
     history = json.loads(body)
     assert code == 200 and history and history[-1]["eval"]["success_rate"] == 0.25
     artifacts = repo_root / "artifacts"
     artifacts.mkdir(exist_ok=True)
     dom = _Dom()
-    dom.feed(_browse(f"{base}/?token={TOKEN}", tmp_path / "profile", "--dump-dom"))
+    dom.feed(browse(f"{base}/?token={TOKEN}", tmp_path / "profile", "--dump-dom"))
     status = trained.status()
     assert int(dom.body["data-ticks"]) >= 1 and int(dom.body["data-history-points"]) >= len(history)
     assert int(dom.body["data-weight-version"]) == status["weight_version"] >= 3
@@ -160,7 +123,7 @@ def test_dashboard_shows_live_training(trained: LearnerService, repo_root: Path,
     assert dom.rows[0][3] == "inc-dash"
     shot = artifacts / "dashboard.png"
     shot.unlink(missing_ok=True)
-    _browse(f"{base}/?token={TOKEN}", tmp_path / "profile2", f"--screenshot={shot}", "--window-size=1280,900")
+    browse(f"{base}/?token={TOKEN}", tmp_path / "profile2", f"--screenshot={shot}", "--window-size=1280,900")
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 10_000
 
 
@@ -169,17 +132,17 @@ def test_page_is_open_but_data_needs_the_token(tmp_path: Path) -> None:
     service = LearnerService(core, service_options(6, 8, {"service.token": TOKEN})).start()
     base = f"http://{service.status_address}"
     try:
-        code, headers, page = _get(f"{base}/")
+        code, headers, page = http_get(f"{base}/")
         assert code == 200 and headers["Content-Type"].startswith("text/html") and b"<canvas" in page
         assert "connect-src 'self'" in headers["Content-Security-Policy"]
         assert headers["Referrer-Policy"] == "no-referrer"  # the ?token= must not leak in a Referer
         assert b"<script src" not in page and b"http://" not in page and b"https://" not in page
-        assert _get(f"{base}/healthz")[0] == 200
+        assert http_get(f"{base}/healthz")[0] == 200
         for route in ("/status", "/history", "/metrics"):
-            assert _get(base + route)[0] == 401 and _get(base + route, "wrong")[0] == 401
-            assert _get(base + route, TOKEN)[0] == 200
+            assert http_get(base + route)[0] == 401 and http_get(base + route, "wrong")[0] == 401
+            assert http_get(base + route, TOKEN)[0] == 200
         service.tracker.record_history(min_interval_s=0.0)
-        points = json.loads(_get(f"{base}/history", TOKEN)[2])
+        points = json.loads(http_get(f"{base}/history", TOKEN)[2])
         assert len(points) == 1 and points[0]["weight_version"] == 0 and points[0]["updates"] == 0
     finally:
         service.stop()

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import tempfile
-from collections.abc import Iterator
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -20,8 +18,8 @@ from PIL import Image
 
 from learner.driver import TrainOptions
 from physhsi.config import load_config
-from tests.integration.test_dashboard import _browse, _get
-from tests.support.train_support import TrainThread, wait_for
+from tests.support.browser import browse, http_get
+from tests.support.train_support import TrainThread, ray_tmp, wait_for  # noqa: F401  (ray_tmp: a fixture)
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
 TOKEN = "pre-view-dash-token"
@@ -54,32 +52,23 @@ class _Preview(HTMLParser):
             self.caption += data
 
 
-@pytest.fixture
-def ray_tmp(monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
-    """A private, short Ray temp dir (Ray's socket paths must stay under 107 characters)."""
-    temp = Path(tempfile.mkdtemp(prefix="r18-"))
-    monkeypatch.setenv("RAY_TMPDIR", str(temp))
-    monkeypatch.delenv("RAY_ADDRESS", raising=False)  # never join a cluster someone else started
-    yield temp
-    shutil.rmtree(temp, ignore_errors=True)
-
-
 def _dom(url: str, profile: Path) -> _Preview:
     dom = _Preview()
-    dom.feed(_browse(url, profile, "--dump-dom", WINDOW))
+    dom.feed(browse(url, profile, "--dump-dom", WINDOW))
     return dom
 
 
 def _check_caption(dom: _Preview, base: str) -> None:
     """The caption names the shown preview's weight version and its success / fall count (from /previews)."""
-    listed = json.loads(_get(f"{base}/previews", TOKEN)[2])["previews"]
+    listed = json.loads(http_get(f"{base}/previews", TOKEN)[2])["previews"]
     shown = next(p for p in listed if p["id"] == int(dom.img["data-preview-id"]))
     assert f"weight version {shown['weight_version']} " in dom.caption, dom.caption
     score = f"{shown['successes']}/{shown['episodes']} succeeded, {shown['falls']} fell"
     assert score in dom.caption, (dom.caption, shown)
 
 
-def test_dashboard_shows_the_live_policy_preview(repo_root: Path, tmp_path: Path, ray_tmp: Path) -> None:
+@pytest.mark.usefixtures("ray_tmp")
+def test_dashboard_shows_the_live_policy_preview(repo_root: Path, tmp_path: Path) -> None:
     if shutil.which("chromium") is None:
         pytest.skip("chromium is not installed (bash deploy/install-system-deps.sh)")
     run_dir = tmp_path / "run"
@@ -89,7 +78,7 @@ def test_dashboard_shows_the_live_policy_preview(repo_root: Path, tmp_path: Path
     try:
         wait_for(lambda: len(list((run_dir / "previews").glob("*.json"))) >= 2, 420, "two previews")
         base = "http://" + (run_dir / "status_address").read_text().strip()
-        listed = json.loads(_get(f"{base}/previews", TOKEN)[2])["previews"]
+        listed = json.loads(http_get(f"{base}/previews", TOKEN)[2])["previews"]
         assert len(listed) >= 2 and listed[0]["id"] > listed[1]["id"]
         assert listed[0]["weight_version"] > listed[1]["weight_version"] > 0
         dom = _dom(f"{base}/?token={TOKEN}", tmp_path / "p1")
@@ -104,7 +93,7 @@ def test_dashboard_shows_the_live_policy_preview(repo_root: Path, tmp_path: Path
         (repo_root / "artifacts").mkdir(exist_ok=True)
         shot = repo_root / "artifacts" / "dashboard_preview.png"
         shot.unlink(missing_ok=True)
-        _browse(f"{base}/?token={TOKEN}", tmp_path / "p3", f"--screenshot={shot}", WINDOW)
+        browse(f"{base}/?token={TOKEN}", tmp_path / "p3", f"--screenshot={shot}", WINDOW)
     finally:
         train.stop()
     left, top, width, height = (int(v) for v in dom.img["data-rect"].split(","))

@@ -12,7 +12,7 @@ import pytest
 
 from learner.driver import TrainOptions, train
 from physhsi.config import load_config
-from tests.integration.test_dashboard_preview import ray_tmp  # noqa: F401  (a fixture)
+from tests.support.train_support import ray_tmp  # noqa: F401  (a fixture)
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
 

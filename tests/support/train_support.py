@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
 import threading
 import time
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
+
+import pytest
 
 from learner.driver import TrainOptions, TrainResult, train
 from physhsi.config import Config
@@ -95,3 +99,14 @@ class TrainThread:
         self.thread.join(timeout)
         assert not self.thread.is_alive(), "driver did not stop"
         return self.box["r"]
+
+
+@pytest.fixture
+def ray_tmp(monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
+    """A private, short Ray temp dir (Ray's socket paths must stay under 107 characters), and no
+    RAY_ADDRESS: the test's `physhsi train` starts its own local cluster, never joins someone else's."""
+    temp = Path(tempfile.mkdtemp(prefix="r18-"))
+    monkeypatch.setenv("RAY_TMPDIR", str(temp))
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)  # never join a cluster someone else started
+    yield temp
+    shutil.rmtree(temp, ignore_errors=True)

@@ -12,7 +12,7 @@ from learner.service.status.document import build_status
 from learner.service.status.tracker import StatusTracker
 from physhsi import metric_keys
 from physhsi.run.metrics_log import MetricsLog, read_metrics
-from tests.unit.test_learner_core import make_fragment, new_learner
+from tests.support.learner_core import make_fragment, new_learner
 
 SCHEMA = Path(__file__).resolve().parents[2] / "docs" / "status-schema.md"
 
