@@ -1,5 +1,6 @@
 """Import layering (issue 15): no import circle inside physhsi/, library packages stay below the service,
-actors and the shared transport never import the learner.
+actors and the shared transport never import the learner, and no test module imports a test module (what
+test files share lives in tests/support/).
 
 Imports are read with `ast` (module-level and function-local, `TYPE_CHECKING` blocks included), nothing is
 imported. A module imports `a.b` when it says `import a.b`, `from a import b` (b a submodule) or
@@ -162,3 +163,44 @@ def test_the_reader_sees_function_local_imports() -> None:
 
 def test_the_checker_sees_a_circle() -> None:
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def _is_test_module(module: str) -> bool:
+    """Whether a dotted module name names a pytest test file (test_*.py)."""
+    return module.rpartition(".")[2].startswith("test_")
+
+
+def _test_module_imports(graph: dict[str, set[str]]) -> list[str]:
+    """Returns "module imports test module" for each import, by a module of tests/, of a test_*.py module:
+    by its dotted name (`tests.integration.test_x`) or by its bare file name (`test_x`, importable where
+    pytest put the test's folder on sys.path)."""
+    tests = {m for m in graph if _is_test_module(m)}
+    bare = {m.rpartition(".")[2] for m in tests}
+    return sorted(
+        f"{module} imports {dep}"
+        for module, deps in graph.items()
+        for dep in deps
+        if dep != module and (dep in tests or dep in bare)
+    )
+
+
+def test_no_test_module_imports_another() -> None:
+    """Helpers shared between test files live in tests/support/ (issue 15), never in a test_*.py."""
+    assert _test_module_imports(_graph(["tests"])) == []
+
+
+def test_the_checker_sees_a_test_module_import() -> None:
+    graph = {
+        "tests.integration.test_a": {"tests.integration.test_b", "tests.support.browser"},
+        "tests.integration.test_b": {"test_c", "physhsi.scene.families"},
+        "tests.unit.test_c": {"tests.support.learner_core"},
+        "tests.support.browser": {"tests.unit.test_c"},
+        "tests.support.learner_core": set(),
+    }
+    assert _test_module_imports(graph) == [
+        "tests.integration.test_a imports tests.integration.test_b",
+        "tests.integration.test_b imports test_c",
+        "tests.support.browser imports tests.unit.test_c",
+    ]
+    # `from physhsi.scene.families import test_objects` takes a name from a library module
+    assert "physhsi.scene.families" in _graph(["tests"])["tests.integration.test_scene_family_sets"]
