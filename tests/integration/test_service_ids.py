@@ -24,6 +24,7 @@ from learner.service.status_http import StatusHTTPServer
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
 from tests.support.redis_server import RedisServer, redis_server  # noqa: F401  (fixture)
+from tests.support.service_client import serving
 from tests.support.service_options import service_options
 from transport.client import LearnerClient
 from transport.codec import encode_fragment
@@ -41,10 +42,8 @@ def _service(sets: dict[str, object] | None = None) -> LearnerService:
 @pytest.fixture
 def served() -> Iterator[tuple[LearnerService, LearnerClient]]:
     service = _service()
-    client = LearnerClient(service.grpc_address)
-    yield service, client
-    client.close()
-    service.stop()
+    with serving(service) as client:
+        yield service, client
 
 
 def _msg(actor: str = "a0", inc: str = "i0", seq: int = 0) -> fragment_pb2.TrajectoryFragment:
@@ -147,8 +146,7 @@ def test_rejected_fragments_with_distinct_2mb_ids_do_not_grow_the_learner(
 
 def test_registrations_that_stop_heartbeating_expire_with_their_state() -> None:
     service = _service({"actors.expire_after_seconds": 1.0})
-    client = LearnerClient(service.grpc_address)
-    try:
+    with serving(service) as client:
         client.register("quiet", "h", M, "i0")
         client.register("alive", "h", M, "i0")
         assert _stream_error(client, _msg(actor="quiet")) is None
@@ -166,15 +164,12 @@ def test_registrations_that_stop_heartbeating_expire_with_their_state() -> None:
         assert err.code() == grpc.StatusCode.FAILED_PRECONDITION  # retryable, not fatal to the actor
         client.register("quiet", "h", M, "i0")
         assert _stream_error(client, _msg(actor="quiet", seq=1)) is None
-    finally:
-        client.close()
-        service.stop()
 
 
 def test_expiry_also_removes_the_redis_copy(redis_server: RedisServer) -> None:  # noqa: F811
-    service = _service({"actors.expire_after_seconds": 0.5, "service.redis_url": redis_server.url})
-    client = LearnerClient(service.grpc_address)
-    try:
+    with serving(
+        _service({"actors.expire_after_seconds": 0.5, "service.redis_url": redis_server.url})
+    ) as client:
         client.register("quiet", "h", M, "i0")
         client.register("alive", "h", M, "i0")
         assert redis_server.client().hkeys("physhsi:actors") != []
@@ -183,9 +178,6 @@ def test_expiry_also_removes_the_redis_copy(redis_server: RedisServer) -> None: 
             assert time.monotonic() < deadline, "the expired record stayed in redis"
             client.heartbeat("alive", "i0", 0)
             time.sleep(0.1)
-    finally:
-        client.close()
-        service.stop()
     restarted = _service({"service.redis_url": redis_server.url})  # a learner restart does not bring it back
     try:
         assert [r.actor_id for r in restarted.control.actors()] == ["alive"]
@@ -195,8 +187,7 @@ def test_expiry_also_removes_the_redis_copy(redis_server: RedisServer) -> None: 
 
 def test_registered_actor_count_is_capped() -> None:
     service = _service({"service.max_registered_actors": 2})
-    client = LearnerClient(service.grpc_address)
-    try:
+    with serving(service) as client:
         client.register("a0", "h", M, "i0")
         client.register("a1", "h", M, "i0")
         with pytest.raises(grpc.RpcError) as info:
@@ -205,9 +196,6 @@ def test_registered_actor_count_is_capped() -> None:
         assert "service.max_registered_actors=2" in (info.value.details() or "")
         reply = client.register("a1", "h", M, "i1")  # a known id may re-register (a restart)
         assert reply.restarts == 1 and len(service.control.actors()) == 2
-    finally:
-        client.close()
-        service.stop()
 
 
 def test_a_new_incarnation_drops_the_old_seq_window(served: tuple[LearnerService, LearnerClient]) -> None:
@@ -223,8 +211,7 @@ def test_an_expired_actor_re_registers_and_loses_no_fragment() -> None:
     """The real FragmentStream: a fragment sent after the registration expired is delivered once the
     stream's reconnect hook has registered again (FAILED_PRECONDITION is retried, not fatal)."""
     service = _service({"actors.expire_after_seconds": 0.5})
-    client = LearnerClient(service.grpc_address)
-    try:
+    with serving(service) as client:
         stream = client.fragment_stream(2, register=("sleepy", "h", M, "i0"))  # registers on connect
         stream.send(_msg(actor="sleepy", seq=0))
         assert stream.flush(timeout=10.0) and stream.results["ACK_RESULT_ACCEPTED"] == 1
@@ -237,9 +224,6 @@ def test_an_expired_actor_re_registers_and_loses_no_fragment() -> None:
         assert stream.results["ACK_RESULT_ACCEPTED"] == 2 and stream.reconnects >= 1
         assert [r.actor_id for r in service.control.actors()] == ["sleepy"]
         stream.close()
-    finally:
-        client.close()
-        service.stop()
 
 
 def _record(actor_id: str, **kw: object) -> str:
