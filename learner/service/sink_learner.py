@@ -30,17 +30,16 @@ class SinkPolicyState:
 
 
 class SinkCore:
-    """Counts and keeps (up to `keep`) ingested fragments; `update()` once `batch_samples` arrived."""
+    """Counts ingested samples; `update()` once `batch_samples` arrived (tests keep fragments with a subclass,
+    tests/support/recording_core.py)."""
 
-    def __init__(self, arrays: dict[str, np.ndarray], batch_samples: int, keep: int = 0) -> None:
+    def __init__(self, arrays: dict[str, np.ndarray], batch_samples: int) -> None:
         self._arrays = dict(arrays)
         self._batch_samples = int(batch_samples)
-        self._keep = int(keep)
         self._lock = threading.Lock()
         self.version = 0
         self.pending_samples = 0
         self.counters: dict[str, int] = dict.fromkeys(metric_keys.COUNTERS, 0)
-        self.fragments: list[Fragment] = []  # the first `keep` fragments, for tests
 
     def ingest(self, fragment: Fragment) -> bool:
         """Returns True: the fragment's samples count towards the next update (admission is the service's)."""
@@ -48,8 +47,6 @@ class SinkCore:
             self.pending_samples += fragment.num_samples
             self.counters[metric_keys.FRAGMENTS_RECEIVED] += 1
             self.counters[metric_keys.SAMPLES_RECEIVED] += fragment.num_samples
-            if len(self.fragments) < self._keep:
-                self.fragments.append(fragment)
         return True
 
     def ready(self) -> bool:

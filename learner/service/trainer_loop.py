@@ -15,6 +15,7 @@ from typing import Any
 from learner.service.control import ControlState
 from learner.service.ingest import IngestPipeline
 from learner.service.status.tracker import StatusTracker
+from physhsi import metric_keys
 from physhsi.errors import DataError
 from physhsi.fragment import Fragment
 from physhsi.interfaces import Core, WeightSink
@@ -88,7 +89,7 @@ class TrainingLoop:
             metrics = self.core.update()
             self.publish()
             self.updates += 1
-            self.tracker.updated(metrics, int(metrics.get("batch_samples", 0)))
+            self.tracker.updated(metrics, int(metrics.get(metric_keys.BATCH_SAMPLES, 0)))
             if (
                 self.checkpointer is not None
                 and self.checkpoint_every > 0

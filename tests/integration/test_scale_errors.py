@@ -4,13 +4,11 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
-import numpy as np
 import pytest
 
 from launch.cli.main import main
 from learner.service.server import LearnerService
-from learner.service.sink_learner import SinkCore
-from learner.service.synthetic import mlp_arrays
+from tests.support.recording_core import RecordingCore
 from tests.support.service_options import service_options
 
 TOKEN = "right-token"
@@ -18,7 +16,7 @@ TOKEN = "right-token"
 
 @pytest.fixture
 def learner() -> Iterator[LearnerService]:
-    core = SinkCore(mlp_arrays(np.random.default_rng(0), 10, (8,), 28), 10**9, keep=10)
+    core = RecordingCore(10, 10**9, keep=10)
     svc = LearnerService(
         core, service_options(10, 16, {"service.token": TOKEN, "actors.max_actors": 8})
     ).start()

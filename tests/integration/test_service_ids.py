@@ -19,10 +19,10 @@ import pytest
 
 from launch.cli.main import main as cli_main
 from learner.service.server import LearnerService
-from learner.service.sink_learner import SinkCore
 from learner.service.status_http import StatusHTTPServer
-from learner.service.synthetic import mlp_arrays, synthetic_fragment
+from learner.service.synthetic import synthetic_fragment
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
+from tests.support.recording_core import RecordingCore
 from tests.support.redis_server import RedisServer, redis_server  # noqa: F401  (fixture)
 from tests.support.service_client import serving
 from tests.support.service_options import service_options
@@ -33,7 +33,7 @@ OBS, AMP, T, M = 10, 16, 4, 2
 
 
 def _service(sets: dict[str, object] | None = None) -> LearnerService:
-    core = SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=100)
+    core = RecordingCore(OBS)
     return LearnerService(
         core, service_options(OBS, AMP, {"service.status_port": -1, **(sets or {})})
     ).start()

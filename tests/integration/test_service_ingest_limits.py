@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 
 from learner.service.server import LearnerService
-from learner.service.sink_learner import SinkCore
-from learner.service.synthetic import mlp_arrays, synthetic_fragment
+from learner.service.synthetic import synthetic_fragment
 from learner.service.wire import METHODS
 from physhsi.config import load_config
 from physhsi.fragment import ValueBounds
 from protos.physhsi.v1 import fragment_pb2, health_pb2, learner_pb2
+from tests.support.recording_core import RecordingCore
 from tests.support.service_client import serving
 from tests.support.service_options import service_options
 from tests.support.train_support import wait_for
@@ -35,8 +35,8 @@ EVERY_RPC = [(rpc, method) for rpc, table in METHODS.items() for method in table
 
 
 @pytest.fixture
-def served() -> Iterator[tuple[LearnerService, SinkCore, LearnerClient]]:
-    core = SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=100)
+def served() -> Iterator[tuple[LearnerService, RecordingCore, LearnerClient]]:
+    core = RecordingCore(OBS)
     sets = {"service.status_port": -1, "service.max_fragments_per_second_per_actor": 0.0}
     service = LearnerService(core, service_options(OBS, AMP, sets)).start()
     with serving(service, ("a0", "h", M, "i0")) as client:
@@ -80,7 +80,7 @@ def _set_first(tensor: fragment_pb2.Tensor, value: float) -> None:
          m.episode_stats.successes.data) // 4 - 2), np.float32), m.episode_stats.successes))],
 )  # fmt: skip
 def test_extreme_finite_values_are_rejected_and_change_nothing(
-    served: tuple[LearnerService, SinkCore, LearnerClient], field: str, mutate: Mutation
+    served: tuple[LearnerService, RecordingCore, LearnerClient], field: str, mutate: Mutation
 ) -> None:
     service, core, client = served
     bad = _msg(1, episodes=True)
@@ -102,7 +102,7 @@ def test_value_bounds_come_from_the_config() -> None:
     cfg = load_config(None, ["service.max_abs_obs=20", "service.max_abs_reward=0.5", "service.seq_window=7"])
     sets = {"service.status_port": -1, "service.max_fragments_per_second_per_actor": 0.0}
     opts = service_options(OBS, AMP, sets, cfg=cfg)
-    core = SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=10)
+    core = RecordingCore(OBS, 10**9, keep=10)
     service = LearnerService(core, opts).start()
     limits = service.pipeline.limits  # the config section itself, not copies of its fields
     assert limits.service is opts.service and limits.service.seq_window == 7
@@ -118,7 +118,7 @@ def test_value_bounds_come_from_the_config() -> None:
 
 
 def test_seq_far_ahead_is_rejected_and_later_seqs_still_count(
-    served: tuple[LearnerService, SinkCore, LearnerClient],
+    served: tuple[LearnerService, RecordingCore, LearnerClient],
 ) -> None:
     service, core, client = served
     acks, err = _send(client, _msg(0))
@@ -141,7 +141,7 @@ def test_seq_far_ahead_is_rejected_and_later_seqs_still_count(
 
 
 def test_samples_received_counts_only_validated_fragments(
-    served: tuple[LearnerService, SinkCore, LearnerClient],
+    served: tuple[LearnerService, RecordingCore, LearnerClient],
 ) -> None:
     service, _, client = served
     negative = _msg(0)
@@ -178,7 +178,7 @@ def _raw_call(service: LearnerService, rpc: str, method: str, payload: bytes) ->
 
 @pytest.mark.parametrize(("rpc", "method"), EVERY_RPC)
 def test_garbage_protobuf_bytes_are_invalid_argument_and_counted(
-    served: tuple[LearnerService, SinkCore, LearnerClient], rpc: str, method: str
+    served: tuple[LearnerService, RecordingCore, LearnerClient], rpc: str, method: str
 ) -> None:
     service, _, client = served
     err = _raw_call(service, rpc, method, b"\xff\xff\xff\xff\x0f garbage")
@@ -200,7 +200,7 @@ def test_every_rpc_gets_the_tolerant_deserializer(module: Any, name: str) -> Non
 
 
 def test_a_far_first_seq_is_rejected_and_the_incarnation_still_counts_from_zero(
-    served: tuple[LearnerService, SinkCore, LearnerClient],
+    served: tuple[LearnerService, RecordingCore, LearnerClient],
 ) -> None:
     service, core, client = served
     for first in (2**53 - 1, 4096):  # a fresh incarnation registers next_seq=0: its first seq is < 4096
@@ -219,7 +219,7 @@ def test_a_far_first_seq_is_rejected_and_the_incarnation_still_counts_from_zero(
 
 
 def test_register_next_seq_anchors_the_first_seq(
-    served: tuple[LearnerService, SinkCore, LearnerClient],
+    served: tuple[LearnerService, RecordingCore, LearnerClient],
 ) -> None:
     service, core, client = served
     client.register("a0", "h", M, "i1", next_seq=50_000)  # an actor that kept counting
@@ -249,7 +249,7 @@ def test_an_actor_past_the_window_survives_a_learner_restart() -> None:
         "service.seq_window": 4,
     }
     opts = service_options(OBS, AMP, sets)
-    core = SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=100)
+    core = RecordingCore(OBS)
     service = LearnerService(core, opts).start()
     client = LearnerClient(service.grpc_address)
     stream = client.fragment_stream(2, register=("a0", "h", M, "i0"))
@@ -258,7 +258,7 @@ def test_an_actor_past_the_window_survives_a_learner_restart() -> None:
             stream.send(_msg(seq), timeout=10.0)
         assert stream.flush(timeout=10.0) and stream.results["ACK_RESULT_ACCEPTED"] == 12
         service.stop()
-        core = SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=100)
+        core = RecordingCore(OBS)
         service = LearnerService(
             core, replace(opts, service=replace(opts.service, grpc_port=service.grpc_port))
         ).start()

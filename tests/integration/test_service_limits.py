@@ -7,15 +7,13 @@ import urllib.request
 from collections.abc import Iterator
 
 import grpc
-import numpy as np
 import pytest
 
 from learner.service.health import SERVING
 from learner.service.limits import SPARE_STREAMS, STREAMS_PER_ACTOR, ConcurrencyLimits
 from learner.service.server import LearnerService
-from learner.service.sink_learner import SinkCore
-from learner.service.synthetic import mlp_arrays
 from protos.physhsi.v1 import learner_pb2
+from tests.support.recording_core import RecordingCore
 from tests.support.service_options import service_options
 from tests.support.train_support import wait_for
 from transport.client import LearnerClient
@@ -26,7 +24,7 @@ MAX_ACTORS = 3  # -> 2 x 3 + SPARE_STREAMS long-lived streams
 
 @pytest.fixture
 def service() -> Iterator[LearnerService]:
-    core = SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=100)
+    core = RecordingCore(OBS)
     opts = service_options(
         OBS, AMP, {"actors.max_actors": MAX_ACTORS, "service.grpc_workers": 2, "actors.num_actors": 1}
     )

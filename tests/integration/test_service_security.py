@@ -12,10 +12,10 @@ import pytest
 
 from learner.service.health import SERVING
 from learner.service.server import LearnerService
-from learner.service.sink_learner import SinkCore
-from learner.service.synthetic import mlp_arrays, synthetic_fragment
+from learner.service.synthetic import synthetic_fragment
 from physhsi.errors import ConfigError, DataError
 from protos.physhsi.v1 import fragment_pb2
+from tests.support.recording_core import RecordingCore
 from tests.support.service_client import serving
 from tests.support.service_options import service_options
 from transport.client import LearnerClient, LearnerRejected
@@ -25,8 +25,8 @@ OBS, AMP, T, M = 10, 16, 4, 2
 TOKEN = "s3cret-token"
 
 
-def _core() -> SinkCore:
-    return SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=100)
+def _core() -> RecordingCore:
+    return RecordingCore(OBS)
 
 
 def _service(sets: dict[str, object] | None = None) -> LearnerService:

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from learner.service.server import LearnerService
-from learner.service.sink_learner import SinkCore
-from learner.service.synthetic import mlp_arrays, synthetic_fragment
+from learner.service.synthetic import synthetic_fragment
 from physhsi.fragment import Fragment
+from tests.support.recording_core import RecordingCore
 from tests.support.service_client import serving
 from tests.support.service_options import service_options
 from transport.client import LearnerClient, LearnerRejected
@@ -23,11 +23,11 @@ from transport.codec import encode_fragment
 OBS, AMP, T, M = 10, 16, 4, 2
 
 
-def _core(batch_samples: int = 10**9, keep: int = 1000) -> SinkCore:
-    return SinkCore(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), batch_samples, keep=keep)
+def _core(batch_samples: int = 10**9, keep: int = 1000) -> RecordingCore:
+    return RecordingCore(OBS, batch_samples, keep=keep)
 
 
-def _service(core: SinkCore, sets: dict[str, object] | None = None) -> LearnerService:
+def _service(core: RecordingCore, sets: dict[str, object] | None = None) -> LearnerService:
     base: dict[str, object] = {"service.status_port": -1, "service.max_fragments_per_second_per_actor": 0.0}
     return LearnerService(core, service_options(OBS, AMP, {**base, **(sets or {})})).start()
 
@@ -48,14 +48,16 @@ def _wait(pred: object, timeout: float = 10.0) -> bool:
 
 
 @pytest.fixture
-def svc() -> Iterator[tuple[LearnerService, SinkCore, LearnerClient]]:
+def svc() -> Iterator[tuple[LearnerService, RecordingCore, LearnerClient]]:
     core = _core(batch_samples=3 * T * M)
     service = _service(core)
     with serving(service, ("a0", "host-a", M, "i0")) as client:
         yield service, core, client
 
 
-def test_fragments_arrive_in_order_and_train(svc: tuple[LearnerService, SinkCore, LearnerClient]) -> None:
+def test_fragments_arrive_in_order_and_train(
+    svc: tuple[LearnerService, RecordingCore, LearnerClient],
+) -> None:
     service, core, client = svc
     stream = client.fragment_stream(max_unacked=2)
     sent = [_frag(i) for i in range(9)]
@@ -73,11 +75,11 @@ def test_fragments_arrive_in_order_and_train(svc: tuple[LearnerService, SinkCore
     stream.close()
 
 
-class GatedCore(SinkCore):
-    """A SinkCore whose ingest blocks until `gate` is set: a learner that cannot keep up."""
+class GatedCore(RecordingCore):
+    """A RecordingCore whose ingest blocks until `gate` is set: a learner that cannot keep up."""
 
     def __init__(self) -> None:
-        super().__init__(mlp_arrays(np.random.default_rng(0), OBS, (8,), 28), 10**9, keep=1000)
+        super().__init__(OBS, keep=1000)
         self.gate = threading.Event()
 
     def ingest(self, fragment: Fragment) -> bool:
@@ -117,7 +119,7 @@ def test_backpressure_caps_unacked_fragments_at_k() -> None:
         stream.close()
 
 
-def test_duplicates_are_acked_but_ignored(svc: tuple[LearnerService, SinkCore, LearnerClient]) -> None:
+def test_duplicates_are_acked_but_ignored(svc: tuple[LearnerService, RecordingCore, LearnerClient]) -> None:
     service, core, client = svc
     stream = client.fragment_stream(max_unacked=4)
     for seq in (0, 1, 0, 1, 2):
@@ -146,7 +148,7 @@ def test_stale_and_future_versions_are_dropped_and_counted() -> None:
         stream.close()
 
 
-def test_unregistered_actor_is_rejected(svc: tuple[LearnerService, SinkCore, LearnerClient]) -> None:
+def test_unregistered_actor_is_rejected(svc: tuple[LearnerService, RecordingCore, LearnerClient]) -> None:
     service, core, client = svc
     stream = client.fragment_stream(max_unacked=2)
     stream.send(_frag(0, actor="ghost"), timeout=10)
@@ -163,7 +165,7 @@ def test_unregistered_actor_is_rejected(svc: tuple[LearnerService, SinkCore, Lea
     other.close()
 
 
-def test_bad_fragment_keeps_learner_running(svc: tuple[LearnerService, SinkCore, LearnerClient]) -> None:
+def test_bad_fragment_keeps_learner_running(svc: tuple[LearnerService, RecordingCore, LearnerClient]) -> None:
     service, core, client = svc
     good = client.fragment_stream(max_unacked=2)
     good.send(_frag(0), timeout=10)
