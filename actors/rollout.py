@@ -8,8 +8,10 @@ fragments (never inside one, so every fragment is on-policy for exactly one vers
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -66,50 +68,44 @@ class _FinishedEpisodes:
 
 class _StepBuffers:
     """The [T, M, ...] arrays of one fragment, allocated once and written in place step by step (no
-    per-step list + np.stack); only the sparse timeout rows are gathered per step."""
+    per-step list + np.stack); only the sparse timeout rows are gathered per step. Attributes are named
+    as the Fragment fields they become (`_STEP_FIELDS`)."""
 
     def __init__(self, horizon: int, m: int, obs_dim: int) -> None:
         self.obs = np.empty((horizon + 1, m, obs_dim), np.float32)
         self.actions = np.empty((horizon, m, NUM_DOFS), np.float32)
         self.logp = np.empty((horizon, m), np.float32)
-        self.rewards = np.empty((horizon, m), np.float32)
-        self.terminated = np.empty((horizon, m), bool)
-        self.truncated = np.empty((horizon, m), bool)
-        self.amp: np.ndarray | None = None  # [T, M, Da], allocated at the first step (Da comes from the env)
+        self.task_rewards = np.empty((horizon, m), np.float32)
+        self.terminations = np.empty((horizon, m), bool)
+        self.timeouts = np.empty((horizon, m), bool)
+        self.amp_obs: np.ndarray | None = None  # [T, M, Da], allocated at the first step (Da from the env)
         self.timeout_rows: list[np.ndarray] = []  # [K_t, Do] per step that had timeouts, in (t, m) order
 
     def record(self, t: int, actions: np.ndarray, logp: np.ndarray, step: StepLike) -> None:
         """Stores control step `t`'s action, its log-prob and the env's result (self.obs[t] is written
         before the step: the env may reuse the array it returned the observation in)."""
-        self.actions[t], self.logp[t], self.rewards[t] = actions, logp, step.reward
-        self.terminated[t], self.truncated[t] = step.terminated, step.truncated
-        if self.amp is None:
-            self.amp = np.empty((len(self.logp), *np.shape(step.amp_obs)), np.float32)
-        self.amp[t] = step.amp_obs
-        if self.truncated[t].any():
-            self.timeout_rows.append(np.asarray(step.final_obs, np.float32)[self.truncated[t]])
+        self.actions[t], self.logp[t], self.task_rewards[t] = actions, logp, step.reward
+        self.terminations[t], self.timeouts[t] = step.terminated, step.truncated
+        if self.amp_obs is None:
+            self.amp_obs = np.empty((len(self.logp), *np.shape(step.amp_obs)), np.float32)
+        self.amp_obs[t] = step.amp_obs
+        if self.timeouts[t].any():
+            self.timeout_rows.append(np.asarray(step.final_obs, np.float32)[self.timeouts[t]])
 
     def fragment(
         self, meta: FragmentMeta, seq: int, version: int, episodes: dict[str, np.ndarray]
     ) -> Fragment:
         """Returns the Fragment of the recorded steps (self.obs[T] must hold the observation after the last)."""
-        assert self.amp is not None, "collect_fragment needs horizon >= 1"
+        assert self.amp_obs is not None, "collect_fragment needs horizon >= 1"
+        steps: dict[str, Any] = {name: getattr(self, name) for name in _STEP_FIELDS}
+        timeout_obs = _rows(self.timeout_rows, self.obs.shape[-1])
+        identity = dataclasses.asdict(meta)  # actor_id, incarnation, task
         return Fragment(
-            actor_id=meta.actor_id,
-            incarnation=meta.incarnation,
-            seq=seq,
-            policy_version=version,
-            task=meta.task,
-            obs=self.obs,
-            amp_obs=self.amp,
-            actions=self.actions,
-            logp=self.logp,
-            task_rewards=self.rewards,
-            terminations=self.terminated,
-            timeouts=self.truncated,
-            timeout_obs=_rows(self.timeout_rows, self.obs.shape[-1]),
-            **episodes,
+            **identity, seq=seq, policy_version=version, **steps, timeout_obs=timeout_obs, **episodes
         )
+
+
+_STEP_FIELDS = ("obs", "amp_obs", "actions", "logp", "task_rewards", "terminations", "timeouts")
 
 
 def collect_fragment(
