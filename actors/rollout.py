@@ -97,12 +97,13 @@ class _StepBuffers:
     ) -> Fragment:
         """Returns the Fragment of the recorded steps (self.obs[T] must hold the observation after the last)."""
         assert self.amp_obs is not None, "collect_fragment needs horizon >= 1"
-        steps: dict[str, Any] = {name: getattr(self, name) for name in _STEP_FIELDS}
+        named: dict[str, Any] = {
+            **dataclasses.asdict(meta),  # actor_id, incarnation, task
+            **{name: getattr(self, name) for name in _STEP_FIELDS},
+            **episodes,
+        }
         timeout_obs = _rows(self.timeout_rows, self.obs.shape[-1])
-        identity = dataclasses.asdict(meta)  # actor_id, incarnation, task
-        return Fragment(
-            **identity, seq=seq, policy_version=version, **steps, timeout_obs=timeout_obs, **episodes
-        )
+        return Fragment(seq=seq, policy_version=version, timeout_obs=timeout_obs, **named)
 
 
 _STEP_FIELDS = ("obs", "amp_obs", "actions", "logp", "task_rewards", "terminations", "timeouts")
