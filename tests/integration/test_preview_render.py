@@ -18,7 +18,7 @@ from PIL import Image, ImageSequence
 
 from learner.periodic_eval import PeriodicEval
 from learner.service.previews import PreviewStore
-from learner.service.status_http import StatusHTTPServer
+from learner.service.status.http import StatusHTTPServer
 from physhsi.evaluation.policy_io import load_policy
 
 TOKEN = "pre-view-token"

@@ -19,7 +19,7 @@ import pytest
 
 from learner.service.server import LearnerService
 from learner.service.sink_learner import SinkCore
-from learner.service.status_http import StatusHTTPServer
+from learner.service.status.http import StatusHTTPServer
 from learner.service.synthetic import mlp_arrays, synthetic_fragment
 from physhsi.cli.main import main as cli_main
 from protos.physhsi.v1 import fragment_pb2, learner_pb2

@@ -18,7 +18,7 @@ import pytest
 
 from learner.service.server import LearnerService
 from learner.service.sink_learner import SinkCore
-from learner.service.status_http import StatusHTTPServer
+from learner.service.status.http import StatusHTTPServer
 from learner.service.synthetic import mlp_arrays
 from physhsi.config import load_config
 from tests.support.service_options import service_options

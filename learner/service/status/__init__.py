@@ -1,4 +1,4 @@
 """The learner's status: counters and rates (`tracker`), progress trends (`trends`), the document (`document`).
 
-`learner.service.status_http` serves the document over HTTP; docs/status-schema.md describes it.
+`learner.service.status.http` serves the document over HTTP; docs/status-schema.md describes it.
 """
