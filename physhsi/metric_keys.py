@@ -4,8 +4,10 @@ A metric's *key* is its name in `Learner.update()`'s dict (and so in the status 
 its metrics.csv column and its dashboard series. `STATUS_PATHS` maps a key to the status-document field
 that carries it (docs/status-schema.md, "Metric names"): the status sections keep their published layout
 (`discriminator.demo_accuracy`, ...), and the learner service fills the `FROM_UPDATE` fields from the last
-update's metric of that key. The dashboard's JavaScript cannot import this module;
-tests/unit/test_metric_keys.py checks that the page uses these keys and paths.
+update's metric of that key. The other status fields that `physhsi status` and GET /metrics read are
+named here too (`*_FIELD`, `ACTOR_*`), and so are the Prometheus metrics (`PROMETHEUS`). The dashboard's
+JavaScript cannot import this module: the status server puts `STATUS_PATHS` into the page when serving it
+(learner/service/status/http.py); tests/unit/test_metric_keys.py checks that nothing spells them again.
 
 This module imports nothing, so every layer (learner core, service, driver, CLI, plots) can use it.
 """
@@ -131,6 +133,78 @@ STATUS_PATHS = {
     EVAL_SUCCESS: "eval.success_rate",
     **FROM_UPDATE,
 }
+
+# ---------------------------------------------------------------- other status document fields
+# Fields without a metric key that GET /metrics and `physhsi status` read, by status path.
+UPTIME_FIELD = "uptime_s"
+SAMPLES_ACCEPTED_FIELD = "samples.accepted"
+SAMPLES_PER_S_60S_FIELD = "samples.per_second_60s"
+FRAGMENTS_FIELD = "fragments"  # {outcome: count}
+FRAGMENTS_ACCEPTED_FIELD = "fragments.fragments_accepted"
+DUPLICATES_FIELD = "fragments.duplicates"
+STALE_DROPPED_FIELD = "fragments.stale_dropped"
+REJECTED_FIELD = "fragments.rejected"
+RATE_LIMITED_FIELD = "fragments.rate_limited"
+QUEUE_DEPTH_FIELD = "queue.depth"
+QUEUE_CAPACITY_FIELD = "queue.capacity"
+LOSSES_FIELD = "losses"  # {name: float}
+EPISODES_FINISHED_FIELD = "episodes.finished"
+EVAL_TRIALS_FIELD = "eval.trials"
+DESIRED_ACTORS_FIELD = "control.desired_actors"
+PAUSED_FIELD = "control.paused"
+ACTORS_FIELD = "actors"  # [row], one per actor
+# Fields of an `actors` row.
+ACTOR_ID = "id"
+ACTOR_HOST = "host"
+ACTOR_ENVS = "envs"
+ACTOR_INCARNATION = "incarnation"
+ACTOR_LAST_SEEN_AGE_S = "last_seen_age_s"
+ACTOR_SAMPLES_PER_S = "samples_per_second"
+ACTOR_POLICY_LAG = "policy_lag"
+ACTOR_REJECTS = "rejects"
+ACTOR_RESTARTS = "restarts"
+ACTOR_STALE = "stale"
+
+# ---------------------------------------------------------------- GET /metrics (Prometheus text format)
+GAUGE = "gauge"
+COUNTER = "counter"  # exposed with `_total` appended: physhsi_updates -> physhsi_updates_total
+# One metric family a row, in exposition order: (name, type, help, label, source). Without a label the
+# source is the status field of the one sample (a list field: its length); with one it is either a
+# {label value: status field} table or the status field of a {label value: number} section.
+# fmt: off
+PROMETHEUS: tuple[tuple[str, str, str, str, str | dict[str, str]], ...] = (
+    ("physhsi_weight_version", GAUGE, "newest published weight version", "", STATUS_PATHS[VERSION]),
+    ("physhsi_samples_received", COUNTER, "transitions received", "", STATUS_PATHS[SAMPLES_RECEIVED]),
+    ("physhsi_samples_accepted", COUNTER, "transitions accepted", "", SAMPLES_ACCEPTED_FIELD),
+    ("physhsi_samples_trained", COUNTER, "transitions trained", "", STATUS_PATHS[SAMPLES_TRAINED]),
+    ("physhsi_samples_per_second", GAUGE, "accepted transitions per second", "window",
+     {"10s": STATUS_PATHS[SAMPLES_PER_S], "60s": SAMPLES_PER_S_60S_FIELD}),
+    ("physhsi_updates", COUNTER, "learner updates", "", STATUS_PATHS[UPDATES]),
+    ("physhsi_fragments", COUNTER, "fragments by outcome", "outcome", FRAGMENTS_FIELD),
+    ("physhsi_queue_depth", GAUGE, "accepted fragments waiting for the trainer", "", QUEUE_DEPTH_FIELD),
+    ("physhsi_loss", GAUGE, "losses of the last update", "name", LOSSES_FIELD),
+    ("physhsi_task_reward_mean", GAUGE, "mean goal reward", "", STATUS_PATHS[TASK_REWARD]),
+    ("physhsi_style_reward_mean", GAUGE, "mean style reward", "", STATUS_PATHS[STYLE_REWARD]),
+    ("physhsi_disc_agent_accuracy", GAUGE, "disc accuracy on agent samples", "",
+     STATUS_PATHS[DISC_AGENT_ACC]),
+    ("physhsi_episodes_finished", COUNTER, "finished episodes", "", EPISODES_FINISHED_FIELD),
+    ("physhsi_episode_return_mean", GAUGE, "mean return of the last 200 episodes", "",
+     STATUS_PATHS[EPISODE_RETURN]),
+    ("physhsi_episode_success_rate", GAUGE, "success rate of the last 200 episodes", "",
+     STATUS_PATHS[SUCCESS_RATE]),
+    ("physhsi_eval_success_rate", GAUGE, "success rate of the latest evaluation", "",
+     STATUS_PATHS[EVAL_SUCCESS]),
+    ("physhsi_actors_registered", GAUGE, "registered actors", "", ACTORS_FIELD),
+)
+# fmt: on
+# Per actor, a gauge each with label `actor` (the row's `id`): (name, help, field of the `actors` row).
+PROMETHEUS_ACTOR = (
+    ("physhsi_actor_samples_per_second", "accepted transitions/s over 10 s", ACTOR_SAMPLES_PER_S),
+    ("physhsi_actor_policy_lag", "learner version minus the actor's policy version", ACTOR_POLICY_LAG),
+    ("physhsi_actor_rejects", "invalid fragments", ACTOR_REJECTS),
+    ("physhsi_actor_restarts", "new incarnations", ACTOR_RESTARTS),
+    ("physhsi_actor_stale", "1 when no heartbeat/fragment within stale_after_seconds", ACTOR_STALE),
+)
 
 # ---------------------------------------------------------------- metrics.csv
 CSV_COLUMNS = (

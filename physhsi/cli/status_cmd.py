@@ -11,8 +11,54 @@ import urllib.error
 import urllib.request
 from typing import Any
 
-from physhsi import metric_keys
 from physhsi.errors import ConfigError
+from physhsi.metric_keys import (
+    ACTOR_ENVS,
+    ACTOR_HOST,
+    ACTOR_ID,
+    ACTOR_INCARNATION,
+    ACTOR_LAST_SEEN_AGE_S,
+    ACTOR_POLICY_LAG,
+    ACTOR_REJECTS,
+    ACTOR_RESTARTS,
+    ACTOR_SAMPLES_PER_S,
+    ACTOR_STALE,
+    ACTORS_FIELD,
+    DESIRED_ACTORS_FIELD,
+    DISC_AGENT_ACC,
+    DISC_AGENT_LOGIT,
+    DISC_DEMO_ACC,
+    DISC_DEMO_LOGIT,
+    DUPLICATES_FIELD,
+    EPISODE_LENGTH,
+    EPISODE_LENGTH_S,
+    EPISODE_RETURN,
+    EPISODES_FINISHED_FIELD,
+    EVAL_SUCCESS,
+    EVAL_TRIALS_FIELD,
+    FALL_RATE,
+    FRAGMENTS_ACCEPTED_FIELD,
+    LOSSES_FIELD,
+    PAUSED_FIELD,
+    PPO_KEYS,
+    QUEUE_CAPACITY_FIELD,
+    QUEUE_DEPTH_FIELD,
+    RATE_LIMITED_FIELD,
+    REJECTED_FIELD,
+    SAMPLES_PER_S,
+    SAMPLES_PER_S_60S_FIELD,
+    SAMPLES_RECEIVED,
+    SAMPLES_TRAINED,
+    STALE_DROPPED_FIELD,
+    STATUS_PATHS,
+    STYLE_REWARD,
+    SUCCESS_RATE,
+    TASK_REWARD,
+    UPDATES,
+    UPTIME_FIELD,
+    VERSION,
+    status_value,
+)
 
 HELP = "show the learner's status (weights, throughput, training metrics, per-actor table)"
 
@@ -61,51 +107,80 @@ def _fmt(value: Any) -> str:
     return printable(str(value))
 
 
+def _at(doc: dict[str, Any], path: str) -> Any:
+    """Returns the status field at dotted `path` (a `metric_keys` field), None where it is absent."""
+    return status_value(doc, path)
+
+
+def _metric(doc: dict[str, Any], key: str) -> str:
+    """Returns the status field of metric `key` (`metric_keys.STATUS_PATHS`), formatted; '-' if absent."""
+    return _fmt(_at(doc, STATUS_PATHS[key]))
+
+
 def _episodes_line(doc: dict[str, Any]) -> str:
     """Returns the episodes line: counts, return, success / fall rate, mean length (control steps, s)."""
-    ep, ev = doc.get("episodes") or {}, doc.get("eval") or {}
     return (
-        f"episodes finished {_fmt(ep.get('finished'))}  return {_fmt(ep.get('return_mean'))}  "
-        f"success {_fmt(ep.get('success_rate'))}  fall_rate {_fmt(ep.get('fall_rate'))}  "
-        f"length {_fmt(ep.get('episode_length'))} steps ({_fmt(ep.get('episode_length_s'))} s)   "
-        f"eval success {_fmt(ev.get('success_rate'))} ({_fmt(ev.get('trials'))} trials)"
+        f"episodes finished {_fmt(_at(doc, EPISODES_FINISHED_FIELD))}  "
+        f"return {_metric(doc, EPISODE_RETURN)}  success {_metric(doc, SUCCESS_RATE)}  "
+        f"fall_rate {_metric(doc, FALL_RATE)}  "
+        f"length {_metric(doc, EPISODE_LENGTH)} steps ({_metric(doc, EPISODE_LENGTH_S)} s)   "
+        f"eval success {_metric(doc, EVAL_SUCCESS)} ({_fmt(_at(doc, EVAL_TRIALS_FIELD))} trials)"
     )
 
 
 def _training_lines(doc: dict[str, Any]) -> list[str]:
     """Returns the reward/discriminator line and the PPO line; a field an older learner lacks shows '-'."""
-    rewards, disc = doc.get("rewards") or {}, doc.get("discriminator") or {}
-    ppo = doc.get("ppo") or {}
     return [
-        f"task reward {_fmt(rewards.get('task_mean'))}  style reward {_fmt(rewards.get('style_mean'))}  "
-        f"disc acc demo {_fmt(disc.get('demo_accuracy'))} agent {_fmt(disc.get('agent_accuracy'))}  "
-        f"disc logit demo {_fmt(disc.get('demo_logit'))} agent {_fmt(disc.get('agent_logit'))}",
-        "ppo " + "  ".join(f"{k}={_fmt(ppo.get(k))}" for k in metric_keys.PPO_KEYS),
+        f"task reward {_metric(doc, TASK_REWARD)}  style reward {_metric(doc, STYLE_REWARD)}  "
+        f"disc acc demo {_metric(doc, DISC_DEMO_ACC)} agent {_metric(doc, DISC_AGENT_ACC)}  "
+        f"disc logit demo {_metric(doc, DISC_DEMO_LOGIT)} agent {_metric(doc, DISC_AGENT_LOGIT)}",
+        "ppo " + "  ".join(f"{k}={_metric(doc, k)}" for k in PPO_KEYS),
     ]
+
+
+def _counts_lines(doc: dict[str, Any]) -> list[str]:
+    """Returns the version / samples / fragments lines: counts, rates (transitions/s over 10 s, 60 s)."""
+    rates = (_at(doc, STATUS_PATHS[SAMPLES_PER_S]), _at(doc, SAMPLES_PER_S_60S_FIELD))
+    return [
+        f"weight version {_at(doc, STATUS_PATHS[VERSION])}   updates {_at(doc, STATUS_PATHS[UPDATES])}   "
+        f"uptime {_at(doc, UPTIME_FIELD):.0f} s",
+        f"samples received {_at(doc, STATUS_PATHS[SAMPLES_RECEIVED])}  "
+        f"trained {_at(doc, STATUS_PATHS[SAMPLES_TRAINED])}  "
+        f"rate {rates[0]:.1f}/s (10 s) {rates[1]:.1f}/s (60 s)",
+        f"fragments accepted {_at(doc, FRAGMENTS_ACCEPTED_FIELD)}  duplicates {_at(doc, DUPLICATES_FIELD)}  "
+        f"stale {_at(doc, STALE_DROPPED_FIELD)}  rejected {_at(doc, REJECTED_FIELD)}  "
+        f"rate-limited {_at(doc, RATE_LIMITED_FIELD)}   "
+        f"queue {_at(doc, QUEUE_DEPTH_FIELD)}/{_at(doc, QUEUE_CAPACITY_FIELD)}",
+    ]
+
+
+# The actor table's columns: fields of an `actors` row.
+ACTOR_COLUMNS = (ACTOR_ID, ACTOR_HOST, ACTOR_ENVS, ACTOR_INCARNATION, ACTOR_LAST_SEEN_AGE_S,
+                 ACTOR_SAMPLES_PER_S, ACTOR_POLICY_LAG, ACTOR_REJECTS, ACTOR_RESTARTS,
+                 ACTOR_STALE)  # fmt: skip
+
+
+def _actor_table(actors: list[dict[str, Any]]) -> list[str]:
+    """Returns the actor table: a header line (the `ACTOR_COLUMNS`) and one line per actor row."""
+    rows = [[_fmt(a[c]) for c in ACTOR_COLUMNS] for a in actors]
+    # no actors: the header alone
+    widths = [max([len(c), *(len(r[i]) for r in rows)]) for i, c in enumerate(ACTOR_COLUMNS)]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(ACTOR_COLUMNS, widths, strict=True))]
+    return lines + ["  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)) for r in rows]
 
 
 def format_status(doc: dict[str, Any]) -> str:
     """Returns a human-readable summary plus one table row per actor; non-printable characters escaped."""
-    s, f = doc["samples"], doc["fragments"]
+    losses = _at(doc, LOSSES_FIELD)
     lines = [
-        f"weight version {doc['weight_version']}   updates {doc['updates']}   uptime {doc['uptime_s']:.0f} s",
-        f"samples received {s['received']}  trained {s['trained']}  rate {s['per_second_10s']:.1f}/s (10 s) "
-        f"{s['per_second_60s']:.1f}/s (60 s)",
-        f"fragments accepted {f['fragments_accepted']}  duplicates {f['duplicates']}  stale {f['stale_dropped']}  "
-        f"rejected {f['rejected']}  rate-limited {f['rate_limited']}   queue {doc['queue']['depth']}/"
-        f"{doc['queue']['capacity']}",
-        "losses " + ("  ".join(f"{k}={_fmt(v)}" for k, v in doc["losses"].items()) or "-"),
+        *_counts_lines(doc),
+        "losses " + ("  ".join(f"{k}={_fmt(v)}" for k, v in losses.items()) or "-"),
         *_training_lines(doc),
         _episodes_line(doc),
-        f"control desired_actors={doc['control']['desired_actors']} paused={doc['control']['paused']}",
+        f"control desired_actors={_at(doc, DESIRED_ACTORS_FIELD)} paused={_at(doc, PAUSED_FIELD)}",
+        "",
+        *_actor_table(_at(doc, ACTORS_FIELD)),
     ]
-    cols = ("id", "host", "envs", "incarnation", "last_seen_age_s", "samples_per_second", "policy_lag",
-            "rejects", "restarts", "stale")  # fmt: skip
-    rows = [[_fmt(a[c]) for c in cols] for a in doc["actors"]]
-    widths = [max([len(c), *(len(r[i]) for r in rows)]) for i, c in enumerate(cols)]  # no actors: header
-    lines.append("")
-    lines.append("  ".join(c.ljust(w) for c, w in zip(cols, widths, strict=True)))
-    lines += ["  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)) for r in rows]
     return "\n".join(printable(line) for line in lines)  # also keys (loss names) that skip _fmt
 
 

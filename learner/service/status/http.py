@@ -4,10 +4,12 @@
 A stdlib ThreadingHTTPServer in a daemon thread: a few read-only routes do not need an ASGI stack, and it
 starts and stops synchronously, which keeps port-0 binding and shutdown in tests simple.
 
-`/` is a static page without data (physhsi/data/dashboard.html) and `/healthz` a liveness probe, so both
-stay open; the data routes (previews included) need the bearer token when one is configured. The page
-sends the token it was opened with (`/?token=...`) as an Authorization header, and fetches a preview's
-clip the same way, showing it from a blob: URL (hence `img-src blob:`), so no token goes into an address.
+`/` is a page without data (physhsi/data/dashboard.html, with the chart series of `dashboard_series()`
+put into its script, so their metric names and status fields come from physhsi/metric_keys.py only) and
+`/healthz` a liveness probe, so both stay open; the data routes (previews included) need the bearer token
+when one is configured. The page sends the token it was opened with (`/?token=...`) as an Authorization
+header, and fetches a preview's clip the same way, showing it from a blob: URL (hence `img-src blob:`), so
+no token goes into an address. `/metrics` exposes the families of `metric_keys.PROMETHEUS`.
 """
 
 from __future__ import annotations
@@ -22,12 +24,13 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
-from typing import Any
+from typing import Any, ClassVar
 
 from prometheus_client import CollectorRegistry, generate_latest
 from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily, Metric
 
 from learner.service.previews import PreviewStore
+from physhsi import metric_keys
 from physhsi.errors import PhyshsiError
 from transport.auth import token_matches
 
@@ -52,77 +55,67 @@ MAX_CONNECTIONS = 32  # default cap on open connections (service.status_max_conn
 _MEDIA_HEADERS = {"Cache-Control": "private, max-age=3600", "X-Content-Type-Options": "nosniff"}
 
 
+# Where the page's script takes the series table (`dashboard_series`): replaced when the page is served.
+SERIES_MARK = b"/* physhsi:series */ null"
+
+
+def dashboard_series() -> dict[str, Any]:
+    """Returns what the dashboard charts: {"x": the metric key of the x axis, "paths": {metric key: status
+    field}} (`metric_keys.STATUS_PATHS`; a /history point has the same field paths)."""
+    return {"x": metric_keys.SAMPLES_RECEIVED, "paths": dict(metric_keys.STATUS_PATHS)}
+
+
 def dashboard_html() -> bytes:
-    """Returns the dashboard page (UTF-8 HTML) from the physhsi package data."""
+    """Returns the dashboard page (UTF-8 HTML) from the physhsi package data, `dashboard_series()` put in."""
     try:
-        return resources.files("physhsi").joinpath(DASHBOARD).read_bytes()
+        page = resources.files("physhsi").joinpath(DASHBOARD).read_bytes()
     except OSError as exc:
         raise PhyshsiError(
             f"physhsi package data '{DASHBOARD}' is missing ({exc}); reinstall physhsi"
         ) from exc
+    if page.count(SERIES_MARK) != 1:
+        raise PhyshsiError(f"physhsi package data '{DASHBOARD}' lacks one {SERIES_MARK.decode()!r}")
+    series = json.dumps(dashboard_series()).replace("<", "\\u003c")  # no "</script>" inside the script
+    return page.replace(SERIES_MARK, series.encode())
 
 
-def _gauge(name: str, doc: str, value: float | None, **labels: str) -> Metric:
-    fam = GaugeMetricFamily(name, doc, labels=list(labels))
-    fam.add_metric(list(labels.values()), float("nan") if value is None else float(value))
-    return fam
+def _number(value: Any) -> float:
+    return float("nan") if value is None else float(value)
+
+
+def _samples(
+    label: str, source: str | dict[str, str], status: dict[str, Any]
+) -> Iterator[tuple[list[str], Any]]:
+    """Yields (label values, value) of one `metric_keys.PROMETHEUS` row's source."""
+    if isinstance(source, dict):  # {label value: status field}
+        for label_value, path in source.items():
+            yield [label_value], metric_keys.status_value(status, path)
+        return
+    value = metric_keys.status_value(status, source)
+    if label:  # a {label value: number} section
+        yield from (([key], item) for key, item in (value if isinstance(value, dict) else {}).items())
+    else:
+        yield [], len(value) if isinstance(value, list) else value
 
 
 def status_metrics(status: dict[str, Any]) -> Iterator[Metric]:
-    """Yields Prometheus metric families (prefix physhsi_) for one status document."""
-    s = status["samples"]
-    yield _gauge("physhsi_weight_version", "newest published weight version", status["weight_version"])
-    for key in ("received", "accepted", "trained"):
-        yield CounterMetricFamily(f"physhsi_samples_{key}", f"transitions {key}", value=s[key])
-    rate = GaugeMetricFamily(
-        "physhsi_samples_per_second", "accepted transitions per second", labels=["window"]
-    )
-    rate.add_metric(["10s"], s["per_second_10s"])
-    rate.add_metric(["60s"], s["per_second_60s"])
-    yield rate
-    yield CounterMetricFamily("physhsi_updates", "learner updates", value=status["updates"])
-    frags = CounterMetricFamily("physhsi_fragments", "fragments by outcome", labels=["outcome"])
-    for key, value in status["fragments"].items():
-        frags.add_metric([key], value)
-    yield frags
-    yield _gauge(
-        "physhsi_queue_depth", "accepted fragments waiting for the trainer", status["queue"]["depth"]
-    )
-    loss = GaugeMetricFamily("physhsi_loss", "losses of the last update", labels=["name"])
-    for key, value in status["losses"].items():
-        loss.add_metric([key], value)
-    yield loss
-    yield _gauge("physhsi_task_reward_mean", "mean goal reward", status["rewards"]["task_mean"])
-    yield _gauge("physhsi_style_reward_mean", "mean style reward", status["rewards"]["style_mean"])
-    yield _gauge("physhsi_disc_agent_accuracy", "disc accuracy on agent samples",
-                 status["discriminator"]["agent_accuracy"])  # fmt: skip
-    episodes, evaluation = status["episodes"], status["eval"]
-    yield CounterMetricFamily("physhsi_episodes_finished", "finished episodes", value=episodes["finished"])
-    yield _gauge(
-        "physhsi_episode_return_mean", "mean return of the last 200 episodes", episodes["return_mean"]
-    )
-    yield _gauge("physhsi_episode_success_rate", "success rate of the last 200 episodes",
-                 episodes["success_rate"])  # fmt: skip
-    yield _gauge(
-        "physhsi_eval_success_rate", "success rate of the latest evaluation", evaluation["success_rate"]
-    )
-    yield _gauge("physhsi_actors_registered", "registered actors", len(status["actors"]))
-    yield from _actor_metrics(status["actors"])
+    """Yields Prometheus metric families (prefix physhsi_) for one status document.
 
-
-def _actor_metrics(actors: list[dict[str, Any]]) -> Iterator[Metric]:
-    specs = {
-        "samples_per_second": ("physhsi_actor_samples_per_second", "accepted transitions/s over 10 s"),
-        "policy_lag": ("physhsi_actor_policy_lag", "learner version minus the actor's policy version"),
-        "rejects": ("physhsi_actor_rejects", "invalid fragments"),
-        "restarts": ("physhsi_actor_restarts", "new incarnations"),
-        "stale": ("physhsi_actor_stale", "1 when no heartbeat/fragment within stale_after_seconds"),
-    }
-    for key, (name, doc) in specs.items():
+    The families, their help and status fields are `metric_keys.PROMETHEUS` and `PROMETHEUS_ACTOR`; an
+    unknown (null) value is NaN.
+    """
+    for name, kind, doc, label, source in metric_keys.PROMETHEUS:
+        family = CounterMetricFamily if kind == metric_keys.COUNTER else GaugeMetricFamily
+        fam = family(name, doc, labels=[label] if label else [])
+        for labels, value in _samples(label, source, status):
+            fam.add_metric(labels, _number(value))
+        yield fam
+    actors = metric_keys.status_value(status, metric_keys.ACTORS_FIELD)
+    rows = actors if isinstance(actors, list) else []
+    for name, doc, key in metric_keys.PROMETHEUS_ACTOR:
         fam = GaugeMetricFamily(name, doc, labels=["actor"])
-        for row in actors:
-            value = row[key]
-            fam.add_metric([row["id"]], float("nan") if value is None else float(value))
+        for row in rows:
+            fam.add_metric([row[metric_keys.ACTOR_ID]], _number(row[key]))
         yield fam
 
 
@@ -271,65 +264,83 @@ class _Routes:
         return self.previews.media(int(text))
 
 
+class _Handler(BaseHTTPRequestHandler):
+    """One connection's requests: the open routes (page, liveness), then the data routes behind the token.
+
+    `_make_handler` subclasses it with the routes, the token and `timeout` (seconds, per socket read/write
+    as StreamRequestHandler.setup applies it, and for the whole connection).
+    """
+
+    routes: ClassVar[_Routes]
+    token: ClassVar[str] = ""
+    timeout: ClassVar[float] = 10.0
+
+    def setup(self) -> None:
+        """Starts the connection deadline (the socket timeout alone does not stop a trickling client)."""
+        super().setup()
+        self._deadline = threading.Timer(self.timeout, self._expire)
+        self._deadline.daemon = True
+        self._deadline.start()
+
+    def _expire(self) -> None:
+        with contextlib.suppress(OSError):  # already closed
+            self.connection.shutdown(socket.SHUT_RDWR)  # the blocked read returns EOF at once
+
+    def finish(self) -> None:
+        """Cancels the deadline and flushes, quietly when the client has left."""
+        self._deadline.cancel()
+        with contextlib.suppress(*_DISCONNECTS):
+            super().finish()
+
+    def log_message(self, format: str, *args: Any) -> None:
+        """Logs nothing: keeps stderr quiet."""
+        return
+
+    def _send(self, code: int, body: bytes, ctype: str, headers: dict[str, str] | None = None) -> None:
+        self.send_response(code)
+        self.send_header("Content-Type", ctype)
+        self.send_header("Content-Length", str(len(body)))
+        for key, value in (headers or {}).items():
+            self.send_header(key, value)
+        self.end_headers()
+        self.wfile.write(body)
+
+    def _json(self, code: int, doc: Any) -> None:
+        self._send(code, json.dumps(doc).encode(), "application/json", {"Cache-Control": "no-store"})
+
+    def do_GET(self) -> None:  # http.server API
+        """Answers one GET: an open route, else (with the bearer token) a data route, else 401 / 404."""
+        path = self.path.split("?", 1)[0]
+        if path in ("/", "/index.html"):
+            self._send(200, self.routes.page, "text/html; charset=utf-8", _PAGE_HEADERS)
+        elif path == "/healthz":
+            ok, detail = self.routes.health()
+            self._json(200 if ok else 503, {"ok": ok, "detail": detail})
+        elif not token_matches(self.headers.get("Authorization"), self.token):
+            self._json(401, {"error": "missing or wrong bearer token"})
+        else:
+            self._data(path)
+
+    def _data(self, path: str) -> None:
+        routes = self.routes
+        if path == "/status":
+            self._json(200, routes.status())
+        elif path == "/history":
+            self._json(200, routes.history())
+        elif path == "/metrics":
+            self._send(200, generate_latest(routes.registry), "text/plain; version=0.0.4; charset=utf-8")
+        elif path == "/previews":
+            self._json(200, {"keep": routes.previews.keep, "previews": routes.previews.list()})
+        elif path.startswith("/previews/"):
+            found = routes.preview(path)
+            if found is None:
+                self._json(404, {"error": "no such preview"})
+            else:
+                self._send(200, found[0], found[1], _MEDIA_HEADERS)
+        else:
+            self._json(404, {"error": "not found"})
+
+
 def _make_handler(routes: _Routes, token: str, timeout_s: float) -> type[BaseHTTPRequestHandler]:
-    class Handler(BaseHTTPRequestHandler):
-        timeout = timeout_s  # per socket read/write (StreamRequestHandler.setup applies it)
-
-        def setup(self) -> None:
-            super().setup()
-            # The socket timeout alone does not stop a client that trickles one byte per read; this
-            # deadline covers the whole connection.
-            self._deadline = threading.Timer(timeout_s, self._expire)
-            self._deadline.daemon = True
-            self._deadline.start()
-
-        def _expire(self) -> None:
-            with contextlib.suppress(OSError):  # already closed
-                self.connection.shutdown(socket.SHUT_RDWR)  # the blocked read returns EOF at once
-
-        def finish(self) -> None:
-            self._deadline.cancel()
-            with contextlib.suppress(*_DISCONNECTS):  # flushing to a client that left
-                super().finish()
-
-        def log_message(self, format: str, *args: Any) -> None:  # keep stderr quiet
-            return
-
-        def _send(self, code: int, body: bytes, ctype: str, headers: dict[str, str] | None = None) -> None:
-            self.send_response(code)
-            self.send_header("Content-Type", ctype)
-            self.send_header("Content-Length", str(len(body)))
-            for key, value in (headers or {}).items():
-                self.send_header(key, value)
-            self.end_headers()
-            self.wfile.write(body)
-
-        def _json(self, code: int, doc: Any) -> None:
-            self._send(code, json.dumps(doc).encode(), "application/json", {"Cache-Control": "no-store"})
-
-        def do_GET(self) -> None:  # http.server API
-            path = self.path.split("?", 1)[0]
-            if path in ("/", "/index.html"):
-                return self._send(200, routes.page, "text/html; charset=utf-8", _PAGE_HEADERS)
-            if path == "/healthz":
-                ok, detail = routes.health()
-                return self._json(200 if ok else 503, {"ok": ok, "detail": detail})
-            if not token_matches(self.headers.get("Authorization"), token):
-                return self._json(401, {"error": "missing or wrong bearer token"})
-            if path == "/status":
-                return self._json(200, routes.status())
-            if path == "/history":
-                return self._json(200, routes.history())
-            if path == "/metrics":
-                metrics = generate_latest(routes.registry)
-                return self._send(200, metrics, "text/plain; version=0.0.4; charset=utf-8")
-            if path == "/previews":
-                return self._json(200, {"keep": routes.previews.keep, "previews": routes.previews.list()})
-            if path.startswith("/previews/"):
-                found = routes.preview(path)
-                if found is None:
-                    return self._json(404, {"error": "no such preview"})
-                return self._send(200, found[0], found[1], _MEDIA_HEADERS)
-            return self._json(404, {"error": "not found"})
-
-    return Handler
+    """Returns a `_Handler` class serving `routes`, behind `token`, with a `timeout_s` seconds deadline."""
+    return type("Handler", (_Handler,), {"routes": routes, "token": token, "timeout": timeout_s})
