@@ -139,7 +139,18 @@ STATUS_PATHS = {
 UPTIME_FIELD = "uptime_s"
 SAMPLES_ACCEPTED_FIELD = "samples.accepted"
 SAMPLES_PER_S_60S_FIELD = "samples.per_second_60s"
-FRAGMENTS_FIELD = "fragments"  # {outcome: count}
+FRAGMENTS_FIELD = "fragments"  # {outcome: count}, the outcomes in this order:
+FRAGMENT_OUTCOMES = (
+    "fragments_received",
+    "fragments_accepted",
+    "duplicates",
+    "stale_dropped",
+    "rejected",
+    "malformed",
+    "rate_limited",
+    "core_dropped",
+    "updates",  # the same count as the top-level `updates` (there since schema 1)
+)
 FRAGMENTS_ACCEPTED_FIELD = "fragments.fragments_accepted"
 DUPLICATES_FIELD = "fragments.duplicates"
 STALE_DROPPED_FIELD = "fragments.stale_dropped"

@@ -72,6 +72,7 @@ def test_status_document_has_every_status_path() -> None:
 
     tracker = StatusTracker(clock=lambda: 100.0)
     tracker.updated({key: 0.5 for key in metric_keys.FROM_UPDATE}, 64)
+    tracker.eval_result(0.5, 10)
     doc = build_status(
         tracker, ControlState(1), weight_version=3, queue_depth=0, queue_capacity=8, stale_after=10.0
     )
@@ -80,6 +81,13 @@ def test_status_document_has_every_status_path() -> None:
         assert section in doc, path
         if key in metric_keys.FROM_UPDATE:
             assert metric_keys.status_value(doc, path) == 0.5, path
+    assert tuple(doc[metric_keys.FRAGMENTS_FIELD]) == metric_keys.FRAGMENT_OUTCOMES  # in this order
+    documented = set(re.findall(r"`([^`\s]+)`", SCHEMA.read_text()))
+    for name, path in vars(metric_keys).items():
+        if name.endswith("_FIELD"):
+            assert metric_keys.status_value(doc, path) is not None, path
+    for outcome in metric_keys.FRAGMENT_OUTCOMES:
+        assert f"{metric_keys.FRAGMENTS_FIELD}.{outcome}" in documented, outcome
 
 
 def _dashboard() -> str:

@@ -5,7 +5,8 @@ from __future__ import annotations
 from typing import Any
 
 from learner.service.control import ControlState
-from learner.service.status.tracker import ActorStats, RateWindow, StatusTracker, Totals, progress_sections
+from learner.service.status.tracker import ActorStats, RateWindow, StatusTracker, progress_sections
+from physhsi import metric_keys
 
 STATUS_SCHEMA_VERSION = 2
 
@@ -74,9 +75,7 @@ def build_status(
             "per_second_10s": progress["per_second_10s"],
             "per_second_60s": progress["per_second_60s"],
         },
-        "fragments": {
-            k: totals[k] for k in Totals.__dataclass_fields__ if k in totals and "samples" not in k
-        },
+        "fragments": {k: totals[k] for k in metric_keys.FRAGMENT_OUTCOMES},
         "updates": totals["updates"],
         "losses": {k: v for k, v in last.items() if k.endswith("_loss") or k.endswith("_bce")},
         "rewards": progress["rewards"],

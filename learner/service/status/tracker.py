@@ -43,40 +43,73 @@ class RateWindow:
         return sum(a for t, a in self._events if t >= now - window) / span
 
 
+@dataclass(kw_only=True)
+class FragmentCounts:
+    """What the service-wide `Totals` and each actor's `ActorStats` both count: fragments by admission
+    outcome, and the transitions of the accepted ones. A reject is counted by `reject()`, under each
+    one's published name (`fragments.rejected`, `actors[].rejects`)."""
+
+    fragments_accepted: int = 0
+    samples_accepted: int = 0
+    duplicates: int = 0
+    stale_dropped: int = 0
+    rate_limited: int = 0
+
+    def accept(self, samples: int) -> None:
+        """Counts one fragment of `samples` transitions queued for training."""
+        self.fragments_accepted += 1
+        self.samples_accepted += samples
+
+    def drop(self, kind: str, reason: str = "") -> None:
+        """Counts one fragment not queued: `kind` duplicate | stale | rate_limited, anything else a reject
+        (for `reason`, the message)."""
+        if kind == "duplicate":
+            self.duplicates += 1
+        elif kind == "stale":
+            self.stale_dropped += 1
+        elif kind == "rate_limited":
+            self.rate_limited += 1
+        else:
+            self.reject(reason)
+
+    def reject(self, reason: str) -> None:
+        """Counts one rejected fragment (`reason`: why)."""
+        raise NotImplementedError
+
+
 @dataclass
-class ActorStats:
+class ActorStats(FragmentCounts):
     """Runtime counters of one actor id (kept in memory only)."""
 
     window: RateWindow
-    fragments_accepted: int = 0
-    samples_accepted: int = 0
-    duplicates: int = 0
-    stale_dropped: int = 0
     rejects: int = 0
-    rate_limited: int = 0
     last_reject: str = ""
     policy_version: int = -1
 
+    def reject(self, reason: str) -> None:
+        """Counts one rejected fragment of this actor and keeps `reason` (at most 200 characters)."""
+        self.rejects += 1
+        self.last_reject = reason[:200]
+
 
 @dataclass
-class Totals:
-    """Service-wide counters."""
+class Totals(FragmentCounts):
+    """Service-wide counters (the `fragments` section lists them in `metric_keys.FRAGMENT_OUTCOMES` order)."""
 
     fragments_received: int = 0
-    fragments_accepted: int = 0
-    duplicates: int = 0
-    stale_dropped: int = 0
     rejected: int = 0
     malformed: int = 0  # requests that were not parseable protobuf (any RPC)
-    rate_limited: int = 0
     core_dropped: int = 0
     samples_received: int = 0
-    samples_accepted: int = 0
     samples_trained: int = 0
     updates: int = 0
     last_update: dict[str, float] = field(default_factory=dict)
     last_checkpoint: dict[str, Any] | None = None
     task_reward_mean: float | None = None
+
+    def reject(self, reason: str) -> None:
+        """Counts one rejected fragment (the reason is kept per actor only)."""
+        self.rejected += 1
 
 
 class StatusTracker:
@@ -146,15 +179,13 @@ class StatusTracker:
                     empty if episode_successes is None else episode_successes,
                 )
             t, a = self.totals, self._actor(actor_id)
-            t.fragments_accepted += 1
-            t.samples_accepted += samples
+            t.accept(samples)
+            a.accept(samples)
             beta = 0.05  # EMA over ~20 fragments: a cheap running mean of the goal reward
             prev = t.task_reward_mean
             t.task_reward_mean = (
                 task_reward_mean if prev is None else (1 - beta) * prev + beta * task_reward_mean
             )
-            a.fragments_accepted += 1
-            a.samples_accepted += samples
             a.policy_version = policy_version
             a.window.add(samples)
             self.window.add(samples)
@@ -165,20 +196,9 @@ class StatusTracker:
         `actor_id` None (an invalid or unregistered id) counts in the totals only: no per-id entry.
         """
         with self.lock:
-            a = self._actor(actor_id) if actor_id is not None else ActorStats(RateWindow(self.clock, 0.0))
-            if kind == "duplicate":
-                self.totals.duplicates += 1
-                a.duplicates += 1
-            elif kind == "stale":
-                self.totals.stale_dropped += 1
-                a.stale_dropped += 1
-            elif kind == "rate_limited":
-                self.totals.rate_limited += 1
-                a.rate_limited += 1
-            else:
-                self.totals.rejected += 1
-                a.rejects += 1
-                a.last_reject = reason[:200]
+            self.totals.drop(kind, reason)
+            if actor_id is not None:
+                self._actor(actor_id).drop(kind, reason)
 
     def core_dropped(self) -> None:
         """Counts an accepted fragment that was not trained: too stale by the time it left the queue, or
