@@ -1,4 +1,5 @@
-"""The learner's status: counters and rates (`tracker`), progress trends (`trends`), the document (`document`).
+"""The learner's status: counters and rates (`tracker`), progress trends (`trends`), the document (`document`)
+and its HTTP routes (`http`: the dashboard, /status, /history, /metrics, /previews, /healthz).
 
-`learner.service.status.http` serves the document over HTTP; docs/status-schema.md describes it.
+docs/status-schema.md describes the document; physhsi/metric_keys.py names its metric fields.
 """
