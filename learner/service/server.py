@@ -18,8 +18,8 @@ from learner.service.limits import ConcurrencyLimits, StreamBudget
 from learner.service.previews import PreviewStore
 from learner.service.servicer import LearnerServicer, ServicerSettings
 from learner.service.status.document import build_status
-from learner.service.status.tracker import StatusTracker
 from learner.service.status.http import StatusHTTPServer
+from learner.service.status.tracker import StatusTracker
 from learner.service.trainer_loop import Checkpointer, TrainingLoop, core_counters
 from learner.service.version_mark import VersionMarkSink
 from learner.service.wire import SERVICE_NAME, add_health_servicer, add_learner_servicer

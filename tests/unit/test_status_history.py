@@ -9,9 +9,9 @@ import pytest
 
 from learner.service.control import ControlState
 from learner.service.status.document import STATUS_SCHEMA_VERSION, build_status
+from learner.service.status.http import dashboard_html, status_metrics
 from learner.service.status.tracker import StatusTracker
 from learner.service.status.trends import EPISODE_WINDOW, EpisodeWindow, HistoryRing
-from learner.service.status.http import dashboard_html, status_metrics
 from physhsi.errors import DataError
 
 

@@ -322,6 +322,7 @@ class _Handler(BaseHTTPRequestHandler):
             self._data(path)
 
     def _data(self, path: str) -> None:
+        """Answers a GET of a data route (the token already checked); 404 for an unknown path or preview."""
         routes = self.routes
         if path == "/status":
             self._json(200, routes.status())
