@@ -19,7 +19,7 @@ import pytest
 
 from launch.cli.main import main as cli_main
 from learner.service.server import LearnerService
-from learner.service.status_http import StatusHTTPServer
+from learner.service.status.http import StatusHTTPServer
 from learner.service.synthetic import synthetic_fragment
 from protos.physhsi.v1 import fragment_pb2, learner_pb2
 from tests.support.recording_core import RecordingCore
