@@ -20,7 +20,7 @@ from physhsi import geometry as geo
 from physhsi.config import Config
 from physhsi.envs.batch import RawBatch
 from physhsi.envs.perturb import PerturbConfig, draw_schedule, launch_projectile, park_projectiles
-from physhsi.envs.scaling import ObjectScaler
+from physhsi.envs.object_rescale import ObjectScaler
 from physhsi.envs.scene_model import SceneTemplate, object_bbox
 from physhsi.envs.tasks import TaskSpec, episode_steps
 from physhsi.errors import DataError

@@ -1,9 +1,9 @@
 """Scene templates: the humanoid + one `SceneObject` (+ optional projectiles) compiled once, and their layout.
 
 A template is compiled at object scale 1 and never mutated; each environment copies its model and
-rescales / moves the object in place (`physhsi.envs.scaling`). The object body is named `object`; static
-objects (sit, lie) are welded to the world and moved by editing `model.body_pos/quat` of the private copy,
-the carry box is a free body (`object_free`) moved only by contact.
+rescales / moves the object in place (`physhsi.envs.object_rescale`). The object body is named `object`;
+static objects (sit, lie) are welded to the world and moved by editing `model.body_pos/quat` of the private
+copy, the carry box is a free body (`object_free`) moved only by contact.
 """
 
 from __future__ import annotations
