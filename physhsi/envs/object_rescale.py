@@ -14,6 +14,18 @@ import numpy as np
 
 # Geom sizes are lengths for every type but planes (whose size is rendering grid spacing).
 _NO_SIZE = (int(mujoco.mjtGeom.mjGEOM_PLANE),)
+# The length-like MjModel fields of the subtree, grouped by the `ObjectScaler` attribute naming their rows
+# (body BVH nodes and mesh BVH nodes are both rows of `bvh_aabb`); each scales linearly with s.
+_LENGTHS: dict[str, tuple[str, ...]] = {
+    "sized_geoms": ("geom_size",),
+    "geoms": ("geom_pos", "geom_aabb", "geom_rbound"),
+    "sites": ("site_size", "site_pos"),
+    "children": ("body_pos",),
+    "bodies": ("body_ipos",),
+    "bvh_nodes": ("bvh_aabb",),
+    "mesh_bvh_nodes": ("bvh_aabb",),
+    "vert_rows": ("mesh_vert",),
+}
 
 
 class ObjectScaler:
@@ -47,6 +59,8 @@ class ObjectScaler:
             + [np.zeros(0, int)]
         )
         self._base = self._snapshot()
+        self._mass = model.body_mass[self.bodies].copy()
+        self._inertia = model.body_inertia[self.bodies].copy()
         self.scale = 1.0
         self.mass_factor = 1.0
 
@@ -62,28 +76,19 @@ class ObjectScaler:
         adr, num = int(self.model.body_bvhadr[body]), int(self.model.body_bvhnum[body])
         return np.arange(adr, adr + num) if adr >= 0 else np.zeros(0, int)
 
-    def _snapshot(self) -> dict[str, np.ndarray]:
+    def _snapshot(self) -> dict[tuple[str, str], np.ndarray]:
+        """Returns the scale-1 values of every length field, keyed by (MjModel field, row attribute)."""
         m = self.model
         return {
-            "geom_size": m.geom_size[self.sized_geoms].copy(),
-            "geom_pos": m.geom_pos[self.geoms].copy(),
-            "geom_aabb": m.geom_aabb[self.geoms].copy(),
-            "geom_rbound": m.geom_rbound[self.geoms].copy(),
-            "site_size": m.site_size[self.sites].copy(),
-            "site_pos": m.site_pos[self.sites].copy(),
-            "body_pos": m.body_pos[self.children].copy(),
-            "body_ipos": m.body_ipos[self.bodies].copy(),
-            "body_mass": m.body_mass[self.bodies].copy(),
-            "body_inertia": m.body_inertia[self.bodies].copy(),
-            "bvh_aabb": m.bvh_aabb[self.bvh_nodes].copy(),
-            "mesh_bvh_aabb": m.bvh_aabb[self.mesh_bvh_nodes].copy(),
-            "mesh_vert": m.mesh_vert[self.vert_rows].copy(),
+            (field, rows): getattr(m, field)[getattr(self, rows)].copy()
+            for rows, fields in _LENGTHS.items()
+            for field in fields
         }
 
     @property
     def base_mass(self) -> float:
         """Returns the subtree mass (kg) at scale 1 before any mass override."""
-        return float(self._base["body_mass"].sum())
+        return float(self._mass.sum())
 
     def apply(self, scale: float, mass: float | None = None) -> None:
         """Sets the subtree to `scale` times its compiled size; `mass` (kg) overrides the s^3 mass scaling.
@@ -92,19 +97,10 @@ class ObjectScaler:
         """
         if not scale > 0:
             raise ValueError(f"object scale must be > 0, got {scale}")
-        m, b, s = self.model, self._base, float(scale)
-        m.geom_size[self.sized_geoms] = b["geom_size"] * s
-        m.geom_pos[self.geoms] = b["geom_pos"] * s
-        m.geom_aabb[self.geoms] = b["geom_aabb"] * s
-        m.geom_rbound[self.geoms] = b["geom_rbound"] * s
-        m.site_size[self.sites] = b["site_size"] * s
-        m.site_pos[self.sites] = b["site_pos"] * s
-        m.body_pos[self.children] = b["body_pos"] * s
-        m.body_ipos[self.bodies] = b["body_ipos"] * s
-        m.bvh_aabb[self.bvh_nodes] = b["bvh_aabb"] * s
-        m.bvh_aabb[self.mesh_bvh_nodes] = b["mesh_bvh_aabb"] * s
-        m.mesh_vert[self.vert_rows] = b["mesh_vert"] * s
+        m, s = self.model, float(scale)
+        for (field, rows), base in self._base.items():
+            getattr(m, field)[getattr(self, rows)] = base * s
         k = s**3 if mass is None else float(mass) / max(self.base_mass, 1e-12)
-        m.body_mass[self.bodies] = b["body_mass"] * k
-        m.body_inertia[self.bodies] = b["body_inertia"] * k * s**2
+        m.body_mass[self.bodies] = self._mass * k
+        m.body_inertia[self.bodies] = self._inertia * k * s**2
         self.scale, self.mass_factor = s, k
