@@ -12,14 +12,55 @@ Frames and units as in `physhsi.features`: world frame in, heading frame out, m,
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numba
 import numpy as np
+from numba.extending import overload
 
 from physhsi.humanoid import constants
 
 jit: Any = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+
+def row_at(arrays: tuple[np.ndarray, ...], i: int) -> tuple[Any, ...]:
+    """Returns (a[i] for a in arrays): row i of every batched input, for compiled code only (below).
+
+    The batched kernels loop over rows and hand each row to the per-row function the fused step also
+    calls, so each batched kernel is `for i: row_fn(*row_at(arrays, i))` instead of its own copy of the
+    row function's parameter list. Numba cannot build a tuple of mixed types in a loop, so the overload
+    below unrolls it at compile time, one element per recursion."""
+    raise NotImplementedError("row_at runs inside numba-compiled code only")
+
+
+@overload(row_at)
+def _row_at(arrays: Any, i: Any) -> Any:
+    def last(arrays: Any, i: Any) -> Any:
+        return (arrays[0][i],)
+
+    def impl(arrays: Any, i: Any) -> Any:
+        return (arrays[0][i], *row_at(arrays[1:], i))
+
+    return last if len(arrays) == 1 else impl
+
+
+def map_rows(row: Callable[..., float]) -> Callable[..., None]:
+    """Returns the compiled batched form of the row function `row`: `rows(out [N], scalars, *arrays)` sets
+    out[i] = row(*(a[i] for a in arrays), *scalars) for arrays [N, ...] in `row`'s parameter order and
+    its trailing scalar arguments `scalars` (a tuple).
+
+    Not cached on disk (numba cannot cache a function closing over another compiled function): each
+    process compiles it on its first call (a fraction of a second, `row` itself comes from the cache).
+    Only the public batched functions use these; the vector env's step is one fused cached kernel."""
+
+    @numba.njit(nogil=True, error_model="numpy")
+    def rows(out: np.ndarray, scalars: tuple[float, ...], *arrays: np.ndarray) -> None:
+        for i in range(out.shape[0]):
+            out[i] = row(*row_at(arrays, i), *scalars)
+
+    return rows
+
 
 _EPS = 1e-9  # as physhsi.geometry: (cos, sin) = (1, 0) for a vertical x axis
 _SPHERE_DOFS = np.array(
@@ -102,7 +143,7 @@ def state_row(
     rp: np.ndarray,
     rq: np.ndarray,
     lin: np.ndarray,
-    ang: tuple[float, float, float],
+    ang: np.ndarray | tuple[float, float, float],
     dof_pos: np.ndarray,
     dof_vel: np.ndarray,
     key: np.ndarray,
@@ -110,8 +151,8 @@ def state_row(
     oq: np.ndarray,
 ) -> None:
     """Writes one 114-D state (layout in physhsi.features) into out [114]: root pos rp [3], quat rq
-    [4], linear velocity lin [3] and world angular velocity ang, DoF angles/velocities [28], key body
-    positions key [4, 3], object pose op [3], oq [4]; all world frame."""
+    [4], linear velocity lin [3] and world angular velocity ang [3] (array or tuple), DoF
+    angles/velocities [28], key body positions key [4, 3], object pose op [3], oq [4]; all world frame."""
     c, s = heading_cs(rq)
     out[0] = rp[2]
     put_tan_norm(out, 1, c, s, rq)
@@ -127,49 +168,22 @@ def state_row(
 
 
 @jit
-def state_features(
-    out: np.ndarray,
-    root_pos: np.ndarray,
-    root_quat: np.ndarray,
-    lin: np.ndarray,
-    ang: np.ndarray,
-    dof_pos: np.ndarray,
-    dof_vel: np.ndarray,
-    key_pos: np.ndarray,
-    obj_pos: np.ndarray,
-    obj_quat: np.ndarray,
-) -> None:
-    """Fills out [N, 114] with the states of N rows of world-frame inputs (angular velocity world frame)."""
+def state_features(out: np.ndarray, *rows: np.ndarray) -> None:
+    """Fills out [N, 114] with the states of N rows of world-frame inputs, in `state_row` order: root_pos
+    [N, 3], root_quat [N, 4], root_linvel [N, 3], root_angvel [N, 3] (world frame), dof_pos [N, 28],
+    dof_vel [N, 28], key_pos [N, 4, 3], obj_pos [N, 3], obj_quat [N, 4]."""
     for i in range(out.shape[0]):
-        a = (ang[i, 0], ang[i, 1], ang[i, 2])
-        state_row(
-            out[i],
-            root_pos[i],
-            root_quat[i],
-            lin[i],
-            a,
-            dof_pos[i],
-            dof_vel[i],
-            key_pos[i],
-            obj_pos[i],
-            obj_quat[i],
-        )
+        state_row(out[i], *row_at(rows, i))
 
 
 @jit
-def raw_state(
-    out: np.ndarray,
-    qpos: np.ndarray,
-    qvel: np.ndarray,
-    body_pos: np.ndarray,
-    obj_pos: np.ndarray,
-    obj_quat: np.ndarray,
-) -> None:
-    """Fills out [M, >=114] (first 114 columns) with the states of `RawBatch` rows: qpos [M, 35], qvel
-    [M, 34] (root angular velocity in the root frame, as MuJoCo's free joint), body_pos [M, 15, 3]."""
+def raw_state(out: np.ndarray, *rows: np.ndarray) -> None:
+    """Fills out [M, >=114] (first 114 columns) with the states of `RawBatch` rows, in `raw_state_row`
+    order: qpos [M, 35], qvel [M, 34] (root angular velocity in the root frame, as MuJoCo's free joint),
+    body_pos [M, 15, 3], obj_pos [M, 3], obj_quat [M, 4]."""
     key = np.empty((4, 3))
     for i in range(out.shape[0]):
-        raw_state_row(out[i], qpos[i], qvel[i], body_pos[i], obj_pos[i], obj_quat[i], key)
+        raw_state_row(out[i], *row_at(rows, i), key)
 
 
 @jit
