@@ -9,9 +9,11 @@ f = the root's horizontal facing direction (heading x axis), Δ = goal - p.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
-from physhsi.kernels import jit
+from physhsi.kernels import jit, map_rows
 
 FAR_RADIUS_SQ = 0.5  # m^2: inside this squared horizontal distance the walking term is saturated
 HANDHELD_RADIUS = 0.7  # m: hands only count while the box is this close (horizontally) to the root
@@ -102,55 +104,6 @@ def lie_row(
 
 
 @jit
-def _far_rows(
-    out: np.ndarray,
-    rp: np.ndarray,
-    prp: np.ndarray,
-    rq: np.ndarray,
-    goal: np.ndarray,
-    dt: float,
-    v: float,
-    w: float,
-) -> None:
-    for i in range(out.shape[0]):
-        out[i] = _far(rp[i], prp[i], rq[i], goal[i], dt, v, w)
-
-
-@jit
-def _sit_rows(
-    out: np.ndarray,
-    rp: np.ndarray,
-    prp: np.ndarray,
-    rq: np.ndarray,
-    obj: np.ndarray,
-    target: np.ndarray,
-    dt: float,
-    v: float,
-    w: float,
-) -> None:
-    for i in range(out.shape[0]):
-        out[i] = sit_row(rp[i], prp[i], rq[i], obj[i], target[i], dt, v, w)
-
-
-@jit
-def _lie_rows(
-    out: np.ndarray,
-    rp: np.ndarray,
-    prp: np.ndarray,
-    rq: np.ndarray,
-    head: np.ndarray,
-    obj: np.ndarray,
-    hip_t: np.ndarray,
-    head_t: np.ndarray,
-    dt: float,
-    v: float,
-    w: float,
-) -> None:
-    for i in range(out.shape[0]):
-        out[i] = lie_row(rp[i], prp[i], rq[i], head[i], obj[i], hip_t[i], head_t[i], dt, v, w)
-
-
-@jit
 def carry_row(
     rp: np.ndarray,
     prp: np.ndarray,
@@ -188,25 +141,23 @@ def carry_row(
     return 0.2 * (walk + handheld + carry_vel + carry_pos + putdown)
 
 
-@jit
-def _carry_rows(
-    out: np.ndarray,
-    rp: np.ndarray,
-    prp: np.ndarray,
-    hands: np.ndarray,
-    box: np.ndarray,
-    prev_box: np.ndarray,
-    rest_z: np.ndarray,
-    target: np.ndarray,
-    dt: float,
-    v: float,
-) -> None:
-    for i in range(out.shape[0]):
-        out[i] = carry_row(rp[i], prp[i], hands[i], box[i], prev_box[i], rest_z[i], target[i], dt, v)
+# The batched forms of the row functions (the fused step, `physhsi.envs.step_kernel`, calls the rows).
+_far_rows = map_rows(_far)
+_sit_rows = map_rows(sit_row)
+_lie_rows = map_rows(lie_row)
+_carry_rows = map_rows(carry_row)
 
 
 def _f64(*arrays: np.ndarray) -> list[np.ndarray]:
     return [np.asarray(a, dtype=np.float64) for a in arrays]
+
+
+def _batched(rows: Callable[..., None], scalars: tuple[float, ...], *arrays: np.ndarray) -> np.ndarray:
+    """Returns float64 [N]: the batched row function `rows` over `arrays` (as float64; N = rows of the first)."""
+    a = _f64(*arrays)
+    out = np.empty(len(a[0]))
+    rows(out, scalars, *a)
+    return out
 
 
 def far_reward(
@@ -224,10 +175,8 @@ def far_reward(
     and far = 1 once |Δxy|^2 < 0.5 (InterScene sit, ASE location reward). With `progress_weight` w > 0,
     far = (far + w clip(d·ṗ / v*, 0, 1)) / (1 + w) outside that radius (still 1 inside it).
     """
-    rp, prp, rq, goal = _f64(root_pos, prev_root_pos, root_quat, goal)
-    out = np.empty(len(rp))
-    _far_rows(out, rp, prp, rq, goal, float(dt), float(target_speed), float(progress_weight))
-    return out
+    scalars = (float(dt), float(target_speed), float(progress_weight))
+    return _batched(_far_rows, scalars, root_pos, prev_root_pos, root_quat, goal)
 
 
 def sit_reward(
@@ -246,10 +195,8 @@ def sit_reward(
     near = exp(-10 |x_sit - p|^2) (3-D, the hip reaching the sit target); far = `far_reward` towards the
     object origin `obj_pos`.
     """
-    rp, prp, rq, obj, target = _f64(root_pos, prev_root_pos, root_quat, obj_pos, sit_target)
-    out = np.empty(len(rp))
-    _sit_rows(out, rp, prp, rq, obj, target, float(dt), float(target_speed), float(progress_weight))
-    return out
+    scalars = (float(dt), float(target_speed), float(progress_weight))
+    return _batched(_sit_rows, scalars, root_pos, prev_root_pos, root_quat, obj_pos, sit_target)
 
 
 def lie_reward(
@@ -271,10 +218,9 @@ def lie_reward(
     lie stage: head = exp(-10 |x_head* - x_head|^2), gated by `hip` so the head only pays once the
     pelvis is on its target (the character sits first, then lies back).
     """
-    arrays = _f64(root_pos, prev_root_pos, root_quat, head_pos, obj_pos, hip_target, head_target)
-    out = np.empty(len(arrays[0]))
-    _lie_rows(out, *arrays, float(dt), float(target_speed), float(progress_weight))
-    return out
+    scalars = (float(dt), float(target_speed), float(progress_weight))
+    arrays = (root_pos, prev_root_pos, root_quat, head_pos, obj_pos, hip_target, head_target)
+    return _batched(_lie_rows, scalars, *arrays)
 
 
 def carry_reward(
@@ -301,10 +247,8 @@ def carry_reward(
     `hand_pos` is [N, 2, 3]; `box_rest_z` [N] is the box centre height when resting on the floor.
     (TokenHSI carry, section 3.3 of the method notes.)
     """
-    arrays = _f64(root_pos, prev_root_pos, hand_pos, box_pos, prev_box_pos, box_rest_z, target)
-    out = np.empty(len(arrays[0]))
-    _carry_rows(out, *arrays, float(dt), float(target_speed))
-    return out
+    arrays = (root_pos, prev_root_pos, hand_pos, box_pos, prev_box_pos, box_rest_z, target)
+    return _batched(_carry_rows, (float(dt), float(target_speed)), *arrays)
 
 
 @jit
