@@ -37,6 +37,8 @@ The discriminator observation of a transition is `amp_observation` of the last `
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from physhsi import kernels
@@ -148,59 +150,26 @@ def amp_observation(history: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.transpose(h, (1, 0, 2)).reshape(h.shape[1], -1))
 
 
-def _goal_out(n: int, dim: int, out: np.ndarray | None) -> np.ndarray:
-    return np.empty((n, dim), dtype=np.float32) if out is None else out
-
-
-def sit_goal(
+def goal_features(
     root_pos: np.ndarray,
     root_quat: np.ndarray,
-    target: np.ndarray,
+    targets: np.ndarray,
     corners: np.ndarray,
+    velocities: Sequence[np.ndarray] = (),
     out: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Returns sit goal features float32 [N, 27] from the world sit target [N,3] and bbox corners [N,8,3]
-    (written into `out` [N, 27] when given)."""
+    """Returns the goal features g_t float32 [N, 3K + 24 + 3V] of any task (layout in the module
+    docstring; written into `out` when given): the K world targets [N, K, 3] (sit: the sit target; lie:
+    hip, head; carry: the box target) and the 8 bounding-box corners [N, 8, 3], relative to the root in
+    its heading frame (m), then the V world velocities [N, 3] (carry: box linear m/s, angular rad/s) in
+    the heading frame (no root offset)."""
     rp, rq = np.asarray(root_pos, np.float64), np.asarray(root_quat, np.float64)
-    out = _goal_out(len(rp), GOAL_DIMS["sit"], out)
-    kernels.heading_points(out, SIT_TARGET.start, rp, rq, np.asarray(target, np.float64)[:, None])
-    kernels.heading_points(out, SIT_CORNERS.start, rp, rq, np.asarray(corners, np.float64))
-    return out
-
-
-def lie_goal(
-    root_pos: np.ndarray,
-    root_quat: np.ndarray,
-    hip: np.ndarray,
-    head: np.ndarray,
-    corners: np.ndarray,
-    out: np.ndarray | None = None,
-) -> np.ndarray:
-    """Returns lie goal features float32 [N, 30] from world hip/head targets [N,3] and corners [N,8,3]
-    (written into `out` [N, 30] when given)."""
-    rp, rq = np.asarray(root_pos, np.float64), np.asarray(root_quat, np.float64)
-    out = _goal_out(len(rp), GOAL_DIMS["lie"], out)
-    kernels.heading_points(out, LIE_HIP_TARGET.start, rp, rq, np.asarray(hip, np.float64)[:, None])
-    kernels.heading_points(out, LIE_HEAD_TARGET.start, rp, rq, np.asarray(head, np.float64)[:, None])
-    kernels.heading_points(out, LIE_CORNERS.start, rp, rq, np.asarray(corners, np.float64))
-    return out
-
-
-def carry_goal(
-    root_pos: np.ndarray,
-    root_quat: np.ndarray,
-    target: np.ndarray,
-    corners: np.ndarray,
-    box_linvel: np.ndarray,
-    box_angvel: np.ndarray,
-    out: np.ndarray | None = None,
-) -> np.ndarray:
-    """Returns carry goal features float32 [N, 33]: box target, box corners, box velocities (world in;
-    written into `out` [N, 33] when given)."""
-    rp, rq = np.asarray(root_pos, np.float64), np.asarray(root_quat, np.float64)
-    out = _goal_out(len(rp), GOAL_DIMS["carry"], out)
-    kernels.heading_points(out, CARRY_TARGET.start, rp, rq, np.asarray(target, np.float64)[:, None])
-    kernels.heading_points(out, CARRY_CORNERS.start, rp, rq, np.asarray(corners, np.float64))
-    kernels.heading_vectors(out, CARRY_BOX_LINVEL.start, rq, np.asarray(box_linvel, np.float64))
-    kernels.heading_vectors(out, CARRY_BOX_ANGVEL.start, rq, np.asarray(box_angvel, np.float64))
+    pts = np.asarray(targets, np.float64)
+    col = 3 * (pts.shape[1] + 8)  # first velocity column
+    if out is None:
+        out = np.empty((len(rp), col + 3 * len(velocities)), dtype=np.float32)
+    kernels.heading_points(out, 0, rp, rq, pts)
+    kernels.heading_points(out, 3 * pts.shape[1], rp, rq, np.asarray(corners, np.float64))
+    for k, vel in enumerate(velocities):
+        kernels.heading_vectors(out, col + 3 * k, rq, np.asarray(vel, np.float64))
     return out

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -26,43 +27,40 @@ BOX_KICK_SPEED = 1.0  # m/s, horizontal box speed that counts as kicked while th
 
 
 def _sit_goal(b: RawBatch, out: np.ndarray | None = None) -> np.ndarray:
-    return features.sit_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.corners(), out)
+    return features.goal_features(b.root_pos, b.root_quat, b.targets[:, :1], b.corners(), out=out)
 
 
 def _lie_goal(b: RawBatch, out: np.ndarray | None = None) -> np.ndarray:
-    return features.lie_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.targets[:, 1], b.corners(), out)
+    return features.goal_features(b.root_pos, b.root_quat, b.targets[:, :2], b.corners(), out=out)
 
 
 def _carry_goal(b: RawBatch, out: np.ndarray | None = None) -> np.ndarray:
-    lin, ang = b.obj_velocities_world()
-    return features.carry_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.corners(), lin, ang, out)
+    velocities = b.obj_velocities_world()
+    return features.goal_features(b.root_pos, b.root_quat, b.targets[:, :1], b.corners(), velocities, out)
+
+
+def _approach(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> dict[str, Any]:
+    """Returns the inputs of the walk-to-the-object ("far") part the sit and lie rewards share, as keywords."""
+    return {
+        "root_pos": b.root_pos,
+        "prev_root_pos": prev.root_pos,
+        "root_quat": b.root_quat,
+        "obj_pos": b.obj_pos,
+        "dt": dt,
+        "target_speed": cfg.task.target_speed,
+        "progress_weight": cfg.task.progress_weight,
+    }
 
 
 def _sit_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarray:
-    return rewards.sit_reward(
-        root_pos=b.root_pos,
-        prev_root_pos=prev.root_pos,
-        root_quat=b.root_quat,
-        obj_pos=b.obj_pos,
-        sit_target=b.targets[:, 0],
-        dt=dt,
-        target_speed=cfg.task.target_speed,
-        progress_weight=cfg.task.progress_weight,
-    )
+    return rewards.sit_reward(sit_target=b.targets[:, 0], **_approach(prev, b, dt, cfg))
 
 
 def _lie_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarray:
+    approach = _approach(prev, b, dt, cfg)
+    head = b.body_pos[:, constants.HEAD_ID]
     return rewards.lie_reward(
-        root_pos=b.root_pos,
-        prev_root_pos=prev.root_pos,
-        root_quat=b.root_quat,
-        head_pos=b.body_pos[:, constants.HEAD_ID],
-        obj_pos=b.obj_pos,
-        hip_target=b.targets[:, 0],
-        head_target=b.targets[:, 1],
-        dt=dt,
-        target_speed=cfg.task.target_speed,
-        progress_weight=cfg.task.progress_weight,
+        head_pos=head, hip_target=b.targets[:, 0], head_target=b.targets[:, 1], **approach
     )
 
 

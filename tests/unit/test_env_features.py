@@ -120,16 +120,15 @@ def test_goal_features_and_corners() -> None:
     corners = features.box_corners(np.array([[0.0, 3.0, 0.0]]), geo.quat_identity((1,)), lo, hi)
     assert corners.shape == (1, 8, 3)
     np.testing.assert_allclose(corners[0, 7], [0.5, 3.2, 0.4])
-    g = features.sit_goal(p["root_pos"], p["root_quat"], np.array([[0.0, 3.0, 0.5]]), corners)
+    g = features.goal_features(p["root_pos"], p["root_quat"], np.array([[[0.0, 3.0, 0.5]]]), corners)
     assert g.shape == (1, features.GOAL_DIMS["sit"])
     np.testing.assert_allclose(g[0, features.SIT_TARGET], [3.0, 0.0, -0.4], atol=1e-6)  # 3 m straight ahead
-    c = features.carry_goal(
+    c = features.goal_features(
         p["root_pos"],
         p["root_quat"],
-        np.array([[1.0, 0, 0.15]]),
+        np.array([[[1.0, 0, 0.15]]]),
         corners,
-        np.array([[0.0, 1.0, 0.0]]),
-        np.zeros((1, 3)),
+        (np.array([[0.0, 1.0, 0.0]]), np.zeros((1, 3))),
     )
     assert c.shape == (1, features.GOAL_DIMS["carry"])
     np.testing.assert_allclose(c[0, features.CARRY_BOX_LINVEL], [1.0, 0.0, 0.0], atol=1e-6)
