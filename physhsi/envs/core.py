@@ -19,12 +19,13 @@ import numpy as np
 from physhsi import geometry as geo
 from physhsi.config import Config
 from physhsi.envs.batch import RawBatch
-from physhsi.envs.perturb import PerturbConfig, draw_schedule, launch_projectile, park_projectiles
 from physhsi.envs.object_rescale import ObjectScaler
+from physhsi.envs.perturb import PerturbConfig, draw_schedule, launch_projectile, park_projectiles
 from physhsi.envs.scene_model import SceneTemplate, object_bbox
 from physhsi.envs.tasks import TaskSpec, episode_steps
 from physhsi.errors import DataError
 from physhsi.humanoid import constants
+from physhsi.motion.library import CharacterState
 from physhsi.scene.objects import HIP_ABOVE_SURFACE
 
 CLEARANCE = 0.6  # m, minimum horizontal gap between the root and the object's bounding circle at reset
@@ -33,10 +34,11 @@ RESEAT_LIFTS = (0.0, 0.02, 0.04, 0.06)  # m, lifts tried before a penetrating re
 
 
 @dataclass(frozen=True)
-class ReferenceState:
+class ReferenceState(CharacterState):
     """A character (+ optional object) state to start an episode from (world frame, m, rad, s).
 
-    root_angvel is world frame. obj_pos/obj_quat place the object frame origin (None = random placement);
+    The character fields are those of one `CharacterState` (root_pos [3] ... dof_vel [28]); root_angvel
+    is world frame. obj_pos/obj_quat place the object frame origin (None = random placement);
     amp_history [H-1, 114] are the state features of the preceding frames, oldest first (None = repeat
     the first state). anchor [3] is the world position of the clip object's contact surface point (the
     seat or mattress point under the hips); when given, the env's own object is placed so that ITS
@@ -44,12 +46,6 @@ class ReferenceState:
     obj_bearing, when given (and obj_pos is None), fixes the direction of the otherwise random placement.
     """
 
-    root_pos: np.ndarray
-    root_quat: np.ndarray
-    root_linvel: np.ndarray
-    root_angvel: np.ndarray
-    dof_pos: np.ndarray
-    dof_vel: np.ndarray
     obj_pos: np.ndarray | None = None
     obj_quat: np.ndarray | None = None
     amp_history: np.ndarray | None = None

@@ -56,11 +56,11 @@ class ClipEntry:
 
 
 @dataclass(frozen=True)
-class ReferenceStates:
-    """Sampled full states (world frame; m, rad, s): root_pos [N,3], root_quat [N,4] wxyz, root_linvel
-    [N,3], root_angvel [N,3], dof_pos [N,28], dof_vel [N,28], obj_pos [N,3], obj_quat [N,4],
-    has_object [N] (False: random placeholder object), clip [N] index, time [N] (s) in the clip and frame
-    [N], the global frame index into the library's per-frame arrays."""
+class CharacterState:
+    """The humanoid's full kinematic state (world frame; m, rad, s), of one character (root_pos [3],
+    root_quat [4] wxyz, root_linvel [3], root_angvel [3], dof_pos [28], dof_vel [28]) or of N ([N, 3] ...).
+    The fields a reference start of the env (`physhsi.envs.core.ReferenceState`) and a batch of library
+    samples (`ReferenceStates`) share."""
 
     root_pos: np.ndarray
     root_quat: np.ndarray
@@ -68,6 +68,15 @@ class ReferenceStates:
     root_angvel: np.ndarray
     dof_pos: np.ndarray
     dof_vel: np.ndarray
+
+
+@dataclass(frozen=True)
+class ReferenceStates(CharacterState):
+    """Sampled full states (world frame; m, rad, s): root_pos [N,3], root_quat [N,4] wxyz, root_linvel
+    [N,3], root_angvel [N,3], dof_pos [N,28], dof_vel [N,28], obj_pos [N,3], obj_quat [N,4],
+    has_object [N] (False: random placeholder object), clip [N] index, time [N] (s) in the clip and frame
+    [N], the global frame index into the library's per-frame arrays."""
+
     obj_pos: np.ndarray
     obj_quat: np.ndarray
     has_object: np.ndarray
