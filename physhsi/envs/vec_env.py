@@ -54,6 +54,26 @@ class VecStep:
         """Returns terminated | truncated [M] bool."""
         return self.terminated | self.truncated
 
+    @classmethod
+    def allocate(
+        cls, obs: np.ndarray, reward: np.ndarray, terminated: np.ndarray, success: np.ndarray, amp_dim: int
+    ) -> VecStep:
+        """Returns the step of these results with final_obs a copy of obs [M, Do] and fresh amp_obs
+        [M, amp_dim], truncated, episode_return and episode_success, which the episode bookkeeping
+        (`finish_step`) fills in place."""
+        m = len(obs)
+        return cls(
+            obs=obs,
+            amp_obs=np.empty((m, amp_dim), np.float32),
+            reward=reward,
+            terminated=terminated,
+            truncated=np.empty(m, bool),
+            success=success,
+            final_obs=obs.copy(),
+            episode_return=np.empty(m, np.float32),
+            episode_success=np.empty(m, np.float32),
+        )
+
 
 def _physics(
     pairs: list[tuple[mujoco.MjModel, mujoco.MjData]], rows: range, substeps: int, clock: np.ndarray
@@ -240,10 +260,7 @@ class VecEnv:
         if self.task.carries:
             self.lifted_ever |= ~tasks.box_low(raw, cfg)
             terminated |= tasks.box_failure(raw, cfg, self.lifted_ever)
-        m = self.num_envs
-        amp_obs = np.empty((m, self.amp_dim), np.float32)
-        truncated = np.empty(m, bool)
-        ep_return, ep_success = np.empty(m, np.float32), np.empty(m, np.float32)
+        result = VecStep.allocate(obs, reward, terminated, success, self.amp_dim)
         any_done = finish_step(
             state,
             reward,
@@ -254,21 +271,10 @@ class VecEnv:
             self.returns,
             self.succeeded,
             self.history,
-            amp_obs,
-            truncated,
-            ep_return,
-            ep_success,
-        )
-        result = VecStep(
-            obs=obs,
-            amp_obs=amp_obs,
-            reward=reward,
-            terminated=terminated,
-            truncated=truncated,
-            success=success,
-            final_obs=obs.copy(),
-            episode_return=ep_return,
-            episode_success=ep_success,
+            result.amp_obs,
+            result.truncated,
+            result.episode_return,
+            result.episode_success,
         )
         self.obs[:] = obs
         if self.auto_reset and any_done:
