@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TypedDict, Unpack
 
 import numpy as np
 import torch
@@ -98,6 +99,15 @@ class RunningNorm(nn.Module):
 OUTPUT_INIT_SCALE = 0.01  # policy output weights start this small: the initial mean is ~ init_action
 
 
+class PolicyOptions(TypedDict, total=False):
+    """The optional settings of a `PolicyNet` (which `Networks` passes on): `learn_std` (default False)
+    trains the log-std as a parameter; `init_action` [A] (normalized action units, default None) is the
+    initial mean, set by shrinking the output weights and setting the output bias."""
+
+    learn_std: bool
+    init_action: np.ndarray | None
+
+
 class PolicyNet(nn.Module):
     """Observation normalizer + MLP -> Gaussian mean; log-std [A] is a buffer or (learn_std) a parameter."""
 
@@ -109,18 +119,17 @@ class PolicyNet(nn.Module):
         action_dim: int,
         hidden: Sequence[int],
         log_std: float,
-        *,
-        learn_std: bool = False,
-        init_action: np.ndarray | None = None,
+        **options: Unpack[PolicyOptions],
     ) -> None:
         super().__init__()
         self.obs_norm = RunningNorm(obs_dim)
         self.net = mlp(obs_dim, hidden, action_dim)
         init = torch.full((action_dim,), float(log_std))
-        if learn_std:
+        if options.get("learn_std", False):
             self.log_std = nn.Parameter(init)
         else:
             self.register_buffer("log_std", init)
+        init_action = options.get("init_action")
         if init_action is not None:
             out = self.net[-1]
             assert isinstance(out, nn.Linear)
@@ -156,13 +165,10 @@ class Networks(nn.Module):
         value_hidden: Sequence[int],
         disc_hidden: Sequence[int],
         action_log_std: float,
-        learn_std: bool = False,
-        init_action: np.ndarray | None = None,
+        **policy_options: Unpack[PolicyOptions],
     ) -> None:
         super().__init__()
-        self.policy = PolicyNet(
-            obs_dim, action_dim, policy_hidden, action_log_std, learn_std=learn_std, init_action=init_action
-        )
+        self.policy = PolicyNet(obs_dim, action_dim, policy_hidden, action_log_std, **policy_options)
         self.value_net = mlp(obs_dim, value_hidden, 1)
         self.value_norm = RunningNorm(1)
         self.amp_norm = RunningNorm(amp_dim)
