@@ -38,34 +38,30 @@ The discriminator observation of a transition is `amp_observation` of the last `
 from __future__ import annotations
 
 from collections.abc import Sequence
+from itertools import accumulate, pairwise
 
 import numpy as np
 
 from physhsi import kernels
 from physhsi.errors import DataError
 
-ROOT_HEIGHT = slice(0, 1)
-ROOT_ROT = slice(1, 7)
-ROOT_LINVEL = slice(7, 10)
-ROOT_ANGVEL = slice(10, 13)
-JOINT_ROT = slice(13, 65)
-DOF_VEL = slice(65, 93)
-KEY_POS = slice(93, 105)
-OBJ_POS = slice(105, 108)
-OBJ_ROT = slice(108, 114)
+
+def _layout(start: int, *dims: int) -> list[slice]:
+    """Returns the consecutive column slices of the given widths, the first beginning at `start`."""
+    ends = list(accumulate(dims, initial=start))
+    return [slice(a, b) for a, b in pairwise(ends)]
+
+
+# The slices of the tables in the module docstring, from their widths.
+ROOT_HEIGHT, ROOT_ROT, ROOT_LINVEL, ROOT_ANGVEL = _layout(0, 1, 6, 3, 3)
+JOINT_ROT, DOF_VEL, KEY_POS, OBJ_POS, OBJ_ROT = _layout(ROOT_ANGVEL.stop, 52, 28, 12, 3, 6)
 STATE_DIM = 114
 HUMANOID_DIM = 105  # the character-only part, s[:105]
 
 GOAL_DIMS: dict[str, int] = {"sit": 27, "lie": 30, "carry": 33, "carry_weights": 33}
-SIT_TARGET = slice(0, 3)
-SIT_CORNERS = slice(3, 27)
-LIE_HIP_TARGET = slice(0, 3)
-LIE_HEAD_TARGET = slice(3, 6)
-LIE_CORNERS = slice(6, 30)
-CARRY_TARGET = slice(0, 3)
-CARRY_CORNERS = slice(3, 27)
-CARRY_BOX_LINVEL = slice(27, 30)
-CARRY_BOX_ANGVEL = slice(30, 33)
+SIT_TARGET, SIT_CORNERS = _layout(0, 3, 24)
+LIE_HIP_TARGET, LIE_HEAD_TARGET, LIE_CORNERS = _layout(0, 3, 3, 24)
+CARRY_TARGET, CARRY_CORNERS, CARRY_BOX_LINVEL, CARRY_BOX_ANGVEL = _layout(0, 3, 24, 3, 3)
 
 # Every observation and discriminator feature is clipped to +-FEATURE_LIMIT by the vector env: a state
 # that blew up numerically ends its episode (tasks.exploded), but its last transition is still recorded
