@@ -10,6 +10,7 @@ f = the root's horizontal facing direction (heading x axis), Δ = goal - p.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -153,74 +154,66 @@ def _f64(*arrays: np.ndarray) -> list[np.ndarray]:
 
 
 def _batched(rows: Callable[..., None], scalars: tuple[float, ...], *arrays: np.ndarray) -> np.ndarray:
-    """Returns float64 [N]: the batched row function `rows` over `arrays` (as float64; N = rows of the first)."""
+    """Returns float64 [N]: the batched row function `rows` over `arrays` (as float64, N rows each)."""
     a = _f64(*arrays)
     out = np.empty(len(a[0]))
     rows(out, scalars, *a)
     return out
 
 
-def far_reward(
-    root_pos: np.ndarray,
-    prev_root_pos: np.ndarray,
-    root_quat: np.ndarray,
-    goal: np.ndarray,
-    dt: float,
-    target_speed: float = 1.5,
-    progress_weight: float = 0.0,
-) -> np.ndarray:
-    """Returns the approach ("far") reward [N] in [0, 1] for walking to `goal` [N,3].
+@dataclass(frozen=True)
+class Approach:
+    """What the approach ("far") reward of walking to a goal reads, batched over N: root_pos [N, 3],
+    prev_root_pos [N, 3] (one control step earlier), root_quat [N, 4] wxyz, goal [N, 3] (world, m),
+    dt (s, the control step), target_speed v* (m/s) and progress_weight w (see `far_reward`)."""
+
+    root_pos: np.ndarray
+    prev_root_pos: np.ndarray
+    root_quat: np.ndarray
+    goal: np.ndarray
+    dt: float
+    target_speed: float = 1.5
+    progress_weight: float = 0.0
+
+    def scalars(self) -> tuple[float, float, float]:
+        """Returns (dt, target_speed, progress_weight) as floats, the row functions' trailing arguments."""
+        return float(self.dt), float(self.target_speed), float(self.progress_weight)
+
+
+def far_reward(approach: Approach) -> np.ndarray:
+    """Returns the approach ("far") reward [N] in [0, 1] for walking to `approach.goal` [N,3].
 
     far = 0.5 exp(-0.5 |Δxy|^2) + 0.4 exp(-2 max(v* - d·ṗ, 0)^2) [0 if d·ṗ <= 0] + 0.1 max(f·d, 0),
     and far = 1 once |Δxy|^2 < 0.5 (InterScene sit, ASE location reward). With `progress_weight` w > 0,
     far = (far + w clip(d·ṗ / v*, 0, 1)) / (1 + w) outside that radius (still 1 inside it).
     """
-    scalars = (float(dt), float(target_speed), float(progress_weight))
-    return _batched(_far_rows, scalars, root_pos, prev_root_pos, root_quat, goal)
+    a = approach
+    return _batched(_far_rows, a.scalars(), a.root_pos, a.prev_root_pos, a.root_quat, a.goal)
 
 
-def sit_reward(
-    *,
-    root_pos: np.ndarray,
-    prev_root_pos: np.ndarray,
-    root_quat: np.ndarray,
-    obj_pos: np.ndarray,
-    sit_target: np.ndarray,
-    dt: float,
-    target_speed: float = 1.5,
-    progress_weight: float = 0.0,
-) -> np.ndarray:
+def sit_reward(approach: Approach, sit_target: np.ndarray) -> np.ndarray:
     """Returns the sit reward [N] in [0, 1]: r = 0.7 near + 0.3 far.
 
-    near = exp(-10 |x_sit - p|^2) (3-D, the hip reaching the sit target); far = `far_reward` towards the
-    object origin `obj_pos`.
+    near = exp(-10 |x_sit - p|^2) (3-D, the hip reaching the sit target [N, 3]); far = `far_reward`
+    towards the object origin (`approach.goal`).
     """
-    scalars = (float(dt), float(target_speed), float(progress_weight))
-    return _batched(_sit_rows, scalars, root_pos, prev_root_pos, root_quat, obj_pos, sit_target)
+    a = approach
+    return _batched(_sit_rows, a.scalars(), a.root_pos, a.prev_root_pos, a.root_quat, a.goal, sit_target)
 
 
 def lie_reward(
-    *,
-    root_pos: np.ndarray,
-    prev_root_pos: np.ndarray,
-    root_quat: np.ndarray,
-    head_pos: np.ndarray,
-    obj_pos: np.ndarray,
-    hip_target: np.ndarray,
-    head_target: np.ndarray,
-    dt: float,
-    target_speed: float = 1.5,
-    progress_weight: float = 0.0,
+    approach: Approach, head_pos: np.ndarray, hip_target: np.ndarray, head_target: np.ndarray
 ) -> np.ndarray:
     """Returns the staged lie reward [N] in [0, 1]: r = 0.3 far + 0.4 hip + 0.3 hip · head.
 
-    Walk stage: far = `far_reward` towards the bed origin; sit stage: hip = exp(-10 |x_hip* - p|^2);
-    lie stage: head = exp(-10 |x_head* - x_head|^2), gated by `hip` so the head only pays once the
-    pelvis is on its target (the character sits first, then lies back).
+    Walk stage: far = `far_reward` towards the bed origin (`approach.goal`); sit stage: hip =
+    exp(-10 |x_hip* - p|^2); lie stage: head = exp(-10 |x_head* - x_head|^2), gated by `hip` so the head
+    only pays once the pelvis is on its target (the character sits first, then lies back). head_pos,
+    hip_target, head_target [N, 3] (world, m).
     """
-    scalars = (float(dt), float(target_speed), float(progress_weight))
-    arrays = (root_pos, prev_root_pos, root_quat, head_pos, obj_pos, hip_target, head_target)
-    return _batched(_lie_rows, scalars, *arrays)
+    a = approach
+    arrays = (a.root_pos, a.prev_root_pos, a.root_quat, head_pos, a.goal, hip_target, head_target)
+    return _batched(_lie_rows, a.scalars(), *arrays)
 
 
 def carry_reward(

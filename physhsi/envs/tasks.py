@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -39,29 +38,20 @@ def _carry_goal(b: RawBatch, out: np.ndarray | None = None) -> np.ndarray:
     return features.goal_features(b.root_pos, b.root_quat, b.targets[:, :1], b.corners(), velocities, out)
 
 
-def _approach(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> dict[str, Any]:
-    """Returns the inputs of the walk-to-the-object ("far") part the sit and lie rewards share, as keywords."""
-    return {
-        "root_pos": b.root_pos,
-        "prev_root_pos": prev.root_pos,
-        "root_quat": b.root_quat,
-        "obj_pos": b.obj_pos,
-        "dt": dt,
-        "target_speed": cfg.task.target_speed,
-        "progress_weight": cfg.task.progress_weight,
-    }
+def _approach(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> rewards.Approach:
+    """Returns the walk-to-the-object inputs of the sit and lie rewards (goal: the object origin)."""
+    return rewards.Approach(
+        b.root_pos, prev.root_pos, b.root_quat, b.obj_pos, dt, cfg.task.target_speed, cfg.task.progress_weight
+    )
 
 
 def _sit_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarray:
-    return rewards.sit_reward(sit_target=b.targets[:, 0], **_approach(prev, b, dt, cfg))
+    return rewards.sit_reward(_approach(prev, b, dt, cfg), b.targets[:, 0])
 
 
 def _lie_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarray:
-    approach = _approach(prev, b, dt, cfg)
     head = b.body_pos[:, constants.HEAD_ID]
-    return rewards.lie_reward(
-        head_pos=head, hip_target=b.targets[:, 0], head_target=b.targets[:, 1], **approach
-    )
+    return rewards.lie_reward(_approach(prev, b, dt, cfg), head, b.targets[:, 0], b.targets[:, 1])
 
 
 def _carry_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarray:

@@ -18,12 +18,10 @@ def _facing(yaw: float) -> np.ndarray:
 def _sit(root, prev, yaw=0.0, obj=(5.0, 0.0, 0.0), tar=(5.0, 0.0, 0.55)) -> float:
     return float(
         rewards.sit_reward(
-            root_pos=np.array([root], float),
-            prev_root_pos=np.array([prev], float),
-            root_quat=_facing(yaw),
-            obj_pos=np.array([obj], float),
-            sit_target=np.array([tar], float),
-            dt=DT,
+            rewards.Approach(
+                np.array([root], float), np.array([prev], float), _facing(yaw), np.array([obj]), DT
+            ),
+            np.array([tar], float),
         )[0]
     )
 
@@ -48,7 +46,9 @@ def test_sit_far_velocity_term() -> None:
 
 def test_far_term_saturates_near_object() -> None:
     far = rewards.far_reward(
-        np.array([[4.6, 0, 0.9]]), np.array([[4.6, 0, 0.9]]), _facing(np.pi), np.array([[5.0, 0, 0]]), DT
+        rewards.Approach(
+            np.array([[4.6, 0, 0.9]]), np.array([[4.6, 0, 0.9]]), _facing(np.pi), np.array([[5.0, 0, 0]]), DT
+        )
     )
     assert far[0] == 1.0
 
@@ -57,14 +57,10 @@ def _lie(root, head, hip_t=(0.0, 0.0, 0.6), head_t=(0.45, 0.0, 0.6)) -> float:
     root = np.array([root], float)
     return float(
         rewards.lie_reward(
-            root_pos=root,
-            prev_root_pos=root,
-            root_quat=_facing(0.0),
+            rewards.Approach(root, root, _facing(0.0), np.array([[0.0, 0.0, 0.0]]), DT),
             head_pos=np.array([head], float),
-            obj_pos=np.array([[0.0, 0.0, 0.0]]),
             hip_target=np.array([hip_t], float),
             head_target=np.array([head_t], float),
-            dt=DT,
         )[0]
     )
 
@@ -130,7 +126,7 @@ def test_progress_term_pays_slow_steps_linearly() -> None:
 
     def far(speed: float, weight: float) -> float:
         pos = prev + np.array([[speed * DT, 0, 0]])
-        return float(rewards.far_reward(pos, prev, _facing(0.0), goal, DT, 1.5, weight)[0])
+        return float(rewards.far_reward(rewards.Approach(pos, prev, _facing(0.0), goal, DT, 1.5, weight))[0])
 
     paper_gain = far(0.3, 0.0) - far(0.0, 0.0)
     shaped_gain = far(0.3, 1.0) - far(0.0, 1.0)
