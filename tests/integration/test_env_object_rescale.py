@@ -8,8 +8,8 @@ import pytest
 
 from physhsi.config import Config
 from physhsi.envs import make_env, scene_model
-from physhsi.envs.perturb import PerturbConfig
 from physhsi.envs.object_rescale import ObjectScaler
+from physhsi.envs.perturb import PerturbConfig
 from physhsi.humanoid import constants, mjcf
 from physhsi.scene import families
 
