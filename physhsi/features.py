@@ -37,33 +37,31 @@ The discriminator observation of a transition is `amp_observation` of the last `
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from itertools import accumulate, pairwise
+
 import numpy as np
 
 from physhsi import kernels
 from physhsi.errors import DataError
 
-ROOT_HEIGHT = slice(0, 1)
-ROOT_ROT = slice(1, 7)
-ROOT_LINVEL = slice(7, 10)
-ROOT_ANGVEL = slice(10, 13)
-JOINT_ROT = slice(13, 65)
-DOF_VEL = slice(65, 93)
-KEY_POS = slice(93, 105)
-OBJ_POS = slice(105, 108)
-OBJ_ROT = slice(108, 114)
+
+def _layout(start: int, *dims: int) -> list[slice]:
+    """Returns the consecutive column slices of the given widths, the first beginning at `start`."""
+    ends = list(accumulate(dims, initial=start))
+    return [slice(a, b) for a, b in pairwise(ends)]
+
+
+# The slices of the tables in the module docstring, from their widths.
+ROOT_HEIGHT, ROOT_ROT, ROOT_LINVEL, ROOT_ANGVEL = _layout(0, 1, 6, 3, 3)
+JOINT_ROT, DOF_VEL, KEY_POS, OBJ_POS, OBJ_ROT = _layout(ROOT_ANGVEL.stop, 52, 28, 12, 3, 6)
 STATE_DIM = 114
 HUMANOID_DIM = 105  # the character-only part, s[:105]
 
 GOAL_DIMS: dict[str, int] = {"sit": 27, "lie": 30, "carry": 33, "carry_weights": 33}
-SIT_TARGET = slice(0, 3)
-SIT_CORNERS = slice(3, 27)
-LIE_HIP_TARGET = slice(0, 3)
-LIE_HEAD_TARGET = slice(3, 6)
-LIE_CORNERS = slice(6, 30)
-CARRY_TARGET = slice(0, 3)
-CARRY_CORNERS = slice(3, 27)
-CARRY_BOX_LINVEL = slice(27, 30)
-CARRY_BOX_ANGVEL = slice(30, 33)
+SIT_TARGET, SIT_CORNERS = _layout(0, 3, 24)
+LIE_HIP_TARGET, LIE_HEAD_TARGET, LIE_CORNERS = _layout(0, 3, 3, 24)
+CARRY_TARGET, CARRY_CORNERS, CARRY_BOX_LINVEL, CARRY_BOX_ANGVEL = _layout(0, 3, 24, 3, 3)
 
 # Every observation and discriminator feature is clipped to +-FEATURE_LIMIT by the vector env: a state
 # that blew up numerically ends its episode (tasks.exploded), but its last transition is still recorded
@@ -148,59 +146,26 @@ def amp_observation(history: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.transpose(h, (1, 0, 2)).reshape(h.shape[1], -1))
 
 
-def _goal_out(n: int, dim: int, out: np.ndarray | None) -> np.ndarray:
-    return np.empty((n, dim), dtype=np.float32) if out is None else out
-
-
-def sit_goal(
+def goal_features(
     root_pos: np.ndarray,
     root_quat: np.ndarray,
-    target: np.ndarray,
+    targets: np.ndarray,
     corners: np.ndarray,
+    velocities: Sequence[np.ndarray] = (),
     out: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Returns sit goal features float32 [N, 27] from the world sit target [N,3] and bbox corners [N,8,3]
-    (written into `out` [N, 27] when given)."""
+    """Returns the goal features g_t float32 [N, 3K + 24 + 3V] of any task (layout in the module
+    docstring; written into `out` when given): the K world targets [N, K, 3] (sit: the sit target; lie:
+    hip, head; carry: the box target) and the 8 bounding-box corners [N, 8, 3], relative to the root in
+    its heading frame (m), then the V world velocities [N, 3] (carry: box linear m/s, angular rad/s) in
+    the heading frame (no root offset)."""
     rp, rq = np.asarray(root_pos, np.float64), np.asarray(root_quat, np.float64)
-    out = _goal_out(len(rp), GOAL_DIMS["sit"], out)
-    kernels.heading_points(out, SIT_TARGET.start, rp, rq, np.asarray(target, np.float64)[:, None])
-    kernels.heading_points(out, SIT_CORNERS.start, rp, rq, np.asarray(corners, np.float64))
-    return out
-
-
-def lie_goal(
-    root_pos: np.ndarray,
-    root_quat: np.ndarray,
-    hip: np.ndarray,
-    head: np.ndarray,
-    corners: np.ndarray,
-    out: np.ndarray | None = None,
-) -> np.ndarray:
-    """Returns lie goal features float32 [N, 30] from world hip/head targets [N,3] and corners [N,8,3]
-    (written into `out` [N, 30] when given)."""
-    rp, rq = np.asarray(root_pos, np.float64), np.asarray(root_quat, np.float64)
-    out = _goal_out(len(rp), GOAL_DIMS["lie"], out)
-    kernels.heading_points(out, LIE_HIP_TARGET.start, rp, rq, np.asarray(hip, np.float64)[:, None])
-    kernels.heading_points(out, LIE_HEAD_TARGET.start, rp, rq, np.asarray(head, np.float64)[:, None])
-    kernels.heading_points(out, LIE_CORNERS.start, rp, rq, np.asarray(corners, np.float64))
-    return out
-
-
-def carry_goal(
-    root_pos: np.ndarray,
-    root_quat: np.ndarray,
-    target: np.ndarray,
-    corners: np.ndarray,
-    box_linvel: np.ndarray,
-    box_angvel: np.ndarray,
-    out: np.ndarray | None = None,
-) -> np.ndarray:
-    """Returns carry goal features float32 [N, 33]: box target, box corners, box velocities (world in;
-    written into `out` [N, 33] when given)."""
-    rp, rq = np.asarray(root_pos, np.float64), np.asarray(root_quat, np.float64)
-    out = _goal_out(len(rp), GOAL_DIMS["carry"], out)
-    kernels.heading_points(out, CARRY_TARGET.start, rp, rq, np.asarray(target, np.float64)[:, None])
-    kernels.heading_points(out, CARRY_CORNERS.start, rp, rq, np.asarray(corners, np.float64))
-    kernels.heading_vectors(out, CARRY_BOX_LINVEL.start, rq, np.asarray(box_linvel, np.float64))
-    kernels.heading_vectors(out, CARRY_BOX_ANGVEL.start, rq, np.asarray(box_angvel, np.float64))
+    pts = np.asarray(targets, np.float64)
+    col = 3 * (pts.shape[1] + 8)  # first velocity column
+    if out is None:
+        out = np.empty((len(rp), col + 3 * len(velocities)), dtype=np.float32)
+    kernels.heading_points(out, 0, rp, rq, pts)
+    kernels.heading_points(out, 3 * pts.shape[1], rp, rq, np.asarray(corners, np.float64))
+    for k, vel in enumerate(velocities):
+        kernels.heading_vectors(out, col + 3 * k, rq, np.asarray(vel, np.float64))
     return out

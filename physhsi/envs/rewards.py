@@ -9,9 +9,12 @@ f = the root's horizontal facing direction (heading x axis), Δ = goal - p.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import numpy as np
 
-from physhsi.kernels import jit
+from physhsi.kernels import jit, map_rows
 
 FAR_RADIUS_SQ = 0.5  # m^2: inside this squared horizontal distance the walking term is saturated
 HANDHELD_RADIUS = 0.7  # m: hands only count while the box is this close (horizontally) to the root
@@ -102,55 +105,6 @@ def lie_row(
 
 
 @jit
-def _far_rows(
-    out: np.ndarray,
-    rp: np.ndarray,
-    prp: np.ndarray,
-    rq: np.ndarray,
-    goal: np.ndarray,
-    dt: float,
-    v: float,
-    w: float,
-) -> None:
-    for i in range(out.shape[0]):
-        out[i] = _far(rp[i], prp[i], rq[i], goal[i], dt, v, w)
-
-
-@jit
-def _sit_rows(
-    out: np.ndarray,
-    rp: np.ndarray,
-    prp: np.ndarray,
-    rq: np.ndarray,
-    obj: np.ndarray,
-    target: np.ndarray,
-    dt: float,
-    v: float,
-    w: float,
-) -> None:
-    for i in range(out.shape[0]):
-        out[i] = sit_row(rp[i], prp[i], rq[i], obj[i], target[i], dt, v, w)
-
-
-@jit
-def _lie_rows(
-    out: np.ndarray,
-    rp: np.ndarray,
-    prp: np.ndarray,
-    rq: np.ndarray,
-    head: np.ndarray,
-    obj: np.ndarray,
-    hip_t: np.ndarray,
-    head_t: np.ndarray,
-    dt: float,
-    v: float,
-    w: float,
-) -> None:
-    for i in range(out.shape[0]):
-        out[i] = lie_row(rp[i], prp[i], rq[i], head[i], obj[i], hip_t[i], head_t[i], dt, v, w)
-
-
-@jit
 def carry_row(
     rp: np.ndarray,
     prp: np.ndarray,
@@ -188,93 +142,78 @@ def carry_row(
     return 0.2 * (walk + handheld + carry_vel + carry_pos + putdown)
 
 
-@jit
-def _carry_rows(
-    out: np.ndarray,
-    rp: np.ndarray,
-    prp: np.ndarray,
-    hands: np.ndarray,
-    box: np.ndarray,
-    prev_box: np.ndarray,
-    rest_z: np.ndarray,
-    target: np.ndarray,
-    dt: float,
-    v: float,
-) -> None:
-    for i in range(out.shape[0]):
-        out[i] = carry_row(rp[i], prp[i], hands[i], box[i], prev_box[i], rest_z[i], target[i], dt, v)
+# The batched forms of the row functions (the fused step, `physhsi.envs.step_kernel`, calls the rows).
+_far_rows = map_rows(_far)
+_sit_rows = map_rows(sit_row)
+_lie_rows = map_rows(lie_row)
+_carry_rows = map_rows(carry_row)
 
 
 def _f64(*arrays: np.ndarray) -> list[np.ndarray]:
     return [np.asarray(a, dtype=np.float64) for a in arrays]
 
 
-def far_reward(
-    root_pos: np.ndarray,
-    prev_root_pos: np.ndarray,
-    root_quat: np.ndarray,
-    goal: np.ndarray,
-    dt: float,
-    target_speed: float = 1.5,
-    progress_weight: float = 0.0,
-) -> np.ndarray:
-    """Returns the approach ("far") reward [N] in [0, 1] for walking to `goal` [N,3].
+def _batched(rows: Callable[..., None], scalars: tuple[float, ...], *arrays: np.ndarray) -> np.ndarray:
+    """Returns float64 [N]: the batched row function `rows` over `arrays` (as float64, N rows each)."""
+    a = _f64(*arrays)
+    out = np.empty(len(a[0]))
+    rows(out, scalars, *a)
+    return out
+
+
+@dataclass(frozen=True)
+class Approach:
+    """What the approach ("far") reward of walking to a goal reads, batched over N: root_pos [N, 3],
+    prev_root_pos [N, 3] (one control step earlier), root_quat [N, 4] wxyz, goal [N, 3] (world, m),
+    dt (s, the control step), target_speed v* (m/s) and progress_weight w (see `far_reward`)."""
+
+    root_pos: np.ndarray
+    prev_root_pos: np.ndarray
+    root_quat: np.ndarray
+    goal: np.ndarray
+    dt: float
+    target_speed: float = 1.5
+    progress_weight: float = 0.0
+
+    def scalars(self) -> tuple[float, float, float]:
+        """Returns (dt, target_speed, progress_weight) as floats, the row functions' trailing arguments."""
+        return float(self.dt), float(self.target_speed), float(self.progress_weight)
+
+
+def far_reward(approach: Approach) -> np.ndarray:
+    """Returns the approach ("far") reward [N] in [0, 1] for walking to `approach.goal` [N,3].
 
     far = 0.5 exp(-0.5 |Δxy|^2) + 0.4 exp(-2 max(v* - d·ṗ, 0)^2) [0 if d·ṗ <= 0] + 0.1 max(f·d, 0),
     and far = 1 once |Δxy|^2 < 0.5 (InterScene sit, ASE location reward). With `progress_weight` w > 0,
     far = (far + w clip(d·ṗ / v*, 0, 1)) / (1 + w) outside that radius (still 1 inside it).
     """
-    rp, prp, rq, goal = _f64(root_pos, prev_root_pos, root_quat, goal)
-    out = np.empty(len(rp))
-    _far_rows(out, rp, prp, rq, goal, float(dt), float(target_speed), float(progress_weight))
-    return out
+    a = approach
+    return _batched(_far_rows, a.scalars(), a.root_pos, a.prev_root_pos, a.root_quat, a.goal)
 
 
-def sit_reward(
-    *,
-    root_pos: np.ndarray,
-    prev_root_pos: np.ndarray,
-    root_quat: np.ndarray,
-    obj_pos: np.ndarray,
-    sit_target: np.ndarray,
-    dt: float,
-    target_speed: float = 1.5,
-    progress_weight: float = 0.0,
-) -> np.ndarray:
+def sit_reward(approach: Approach, sit_target: np.ndarray) -> np.ndarray:
     """Returns the sit reward [N] in [0, 1]: r = 0.7 near + 0.3 far.
 
-    near = exp(-10 |x_sit - p|^2) (3-D, the hip reaching the sit target); far = `far_reward` towards the
-    object origin `obj_pos`.
+    near = exp(-10 |x_sit - p|^2) (3-D, the hip reaching the sit target [N, 3]); far = `far_reward`
+    towards the object origin (`approach.goal`).
     """
-    rp, prp, rq, obj, target = _f64(root_pos, prev_root_pos, root_quat, obj_pos, sit_target)
-    out = np.empty(len(rp))
-    _sit_rows(out, rp, prp, rq, obj, target, float(dt), float(target_speed), float(progress_weight))
-    return out
+    a = approach
+    return _batched(_sit_rows, a.scalars(), a.root_pos, a.prev_root_pos, a.root_quat, a.goal, sit_target)
 
 
 def lie_reward(
-    *,
-    root_pos: np.ndarray,
-    prev_root_pos: np.ndarray,
-    root_quat: np.ndarray,
-    head_pos: np.ndarray,
-    obj_pos: np.ndarray,
-    hip_target: np.ndarray,
-    head_target: np.ndarray,
-    dt: float,
-    target_speed: float = 1.5,
-    progress_weight: float = 0.0,
+    approach: Approach, head_pos: np.ndarray, hip_target: np.ndarray, head_target: np.ndarray
 ) -> np.ndarray:
     """Returns the staged lie reward [N] in [0, 1]: r = 0.3 far + 0.4 hip + 0.3 hip · head.
 
-    Walk stage: far = `far_reward` towards the bed origin; sit stage: hip = exp(-10 |x_hip* - p|^2);
-    lie stage: head = exp(-10 |x_head* - x_head|^2), gated by `hip` so the head only pays once the
-    pelvis is on its target (the character sits first, then lies back).
+    Walk stage: far = `far_reward` towards the bed origin (`approach.goal`); sit stage: hip =
+    exp(-10 |x_hip* - p|^2); lie stage: head = exp(-10 |x_head* - x_head|^2), gated by `hip` so the head
+    only pays once the pelvis is on its target (the character sits first, then lies back). head_pos,
+    hip_target, head_target [N, 3] (world, m).
     """
-    arrays = _f64(root_pos, prev_root_pos, root_quat, head_pos, obj_pos, hip_target, head_target)
-    out = np.empty(len(arrays[0]))
-    _lie_rows(out, *arrays, float(dt), float(target_speed), float(progress_weight))
-    return out
+    a = approach
+    arrays = (a.root_pos, a.prev_root_pos, a.root_quat, head_pos, a.goal, hip_target, head_target)
+    return _batched(_lie_rows, a.scalars(), *arrays)
 
 
 def carry_reward(
@@ -301,10 +240,8 @@ def carry_reward(
     `hand_pos` is [N, 2, 3]; `box_rest_z` [N] is the box centre height when resting on the floor.
     (TokenHSI carry, section 3.3 of the method notes.)
     """
-    arrays = _f64(root_pos, prev_root_pos, hand_pos, box_pos, prev_box_pos, box_rest_z, target)
-    out = np.empty(len(arrays[0]))
-    _carry_rows(out, *arrays, float(dt), float(target_speed))
-    return out
+    arrays = (root_pos, prev_root_pos, hand_pos, box_pos, prev_box_pos, box_rest_z, target)
+    return _batched(_carry_rows, (float(dt), float(target_speed)), *arrays)
 
 
 @jit

@@ -26,44 +26,32 @@ BOX_KICK_SPEED = 1.0  # m/s, horizontal box speed that counts as kicked while th
 
 
 def _sit_goal(b: RawBatch, out: np.ndarray | None = None) -> np.ndarray:
-    return features.sit_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.corners(), out)
+    return features.goal_features(b.root_pos, b.root_quat, b.targets[:, :1], b.corners(), out=out)
 
 
 def _lie_goal(b: RawBatch, out: np.ndarray | None = None) -> np.ndarray:
-    return features.lie_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.targets[:, 1], b.corners(), out)
+    return features.goal_features(b.root_pos, b.root_quat, b.targets[:, :2], b.corners(), out=out)
 
 
 def _carry_goal(b: RawBatch, out: np.ndarray | None = None) -> np.ndarray:
-    lin, ang = b.obj_velocities_world()
-    return features.carry_goal(b.root_pos, b.root_quat, b.targets[:, 0], b.corners(), lin, ang, out)
+    velocities = b.obj_velocities_world()
+    return features.goal_features(b.root_pos, b.root_quat, b.targets[:, :1], b.corners(), velocities, out)
+
+
+def _approach(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> rewards.Approach:
+    """Returns the walk-to-the-object inputs of the sit and lie rewards (goal: the object origin)."""
+    return rewards.Approach(
+        b.root_pos, prev.root_pos, b.root_quat, b.obj_pos, dt, cfg.task.target_speed, cfg.task.progress_weight
+    )
 
 
 def _sit_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarray:
-    return rewards.sit_reward(
-        root_pos=b.root_pos,
-        prev_root_pos=prev.root_pos,
-        root_quat=b.root_quat,
-        obj_pos=b.obj_pos,
-        sit_target=b.targets[:, 0],
-        dt=dt,
-        target_speed=cfg.task.target_speed,
-        progress_weight=cfg.task.progress_weight,
-    )
+    return rewards.sit_reward(_approach(prev, b, dt, cfg), b.targets[:, 0])
 
 
 def _lie_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarray:
-    return rewards.lie_reward(
-        root_pos=b.root_pos,
-        prev_root_pos=prev.root_pos,
-        root_quat=b.root_quat,
-        head_pos=b.body_pos[:, constants.HEAD_ID],
-        obj_pos=b.obj_pos,
-        hip_target=b.targets[:, 0],
-        head_target=b.targets[:, 1],
-        dt=dt,
-        target_speed=cfg.task.target_speed,
-        progress_weight=cfg.task.progress_weight,
-    )
+    head = b.body_pos[:, constants.HEAD_ID]
+    return rewards.lie_reward(_approach(prev, b, dt, cfg), head, b.targets[:, 0], b.targets[:, 1])
 
 
 def _carry_reward(prev: RawBatch, b: RawBatch, dt: float, cfg: Config) -> np.ndarray:
