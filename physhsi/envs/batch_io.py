@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 from numba.typed import List
 
-from physhsi.envs.batch import RawBatch
+from physhsi.envs.raw_batch import RawBatch
 from physhsi.humanoid import constants
 from physhsi.kernels import jit
 

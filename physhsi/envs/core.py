@@ -18,9 +18,9 @@ import numpy as np
 
 from physhsi import geometry as geo
 from physhsi.config import Config
-from physhsi.envs.batch import RawBatch
 from physhsi.envs.object_rescale import ObjectScaler
 from physhsi.envs.perturb import PerturbConfig, draw_schedule, launch_projectile, park_projectiles
+from physhsi.envs.raw_batch import RawBatch
 from physhsi.envs.scene_model import SceneTemplate, object_bbox
 from physhsi.envs.tasks import TaskSpec, episode_steps
 from physhsi.errors import DataError

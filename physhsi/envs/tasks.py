@@ -17,7 +17,7 @@ import numpy as np
 from physhsi import features
 from physhsi.config import Config
 from physhsi.envs import rewards, step_kernel
-from physhsi.envs.batch import RawBatch
+from physhsi.envs.raw_batch import RawBatch
 from physhsi.envs.step_kernel import LIE_SUCCESS, MAX_SPEED
 from physhsi.errors import ConfigError
 from physhsi.humanoid import constants

@@ -18,10 +18,10 @@ import numpy as np
 from physhsi import features
 from physhsi.config import Config
 from physhsi.envs import objects, tasks
-from physhsi.envs.batch import RawBatch
 from physhsi.envs.batch_io import MjDataViews, finish_step
 from physhsi.envs.core import EnvCore, ResetStateSampler
 from physhsi.envs.perturb import PerturbConfig
+from physhsi.envs.raw_batch import RawBatch
 from physhsi.envs.scene_model import SceneTemplate, build_templates
 from physhsi.envs.step_kernel import evaluate
 from physhsi.envs.tracking import ReferenceTracks

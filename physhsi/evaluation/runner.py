@@ -23,8 +23,8 @@ import numpy as np
 from physhsi import features
 from physhsi.config import Config
 from physhsi.envs import objects as env_objects
-from physhsi.envs.batch import RawBatch
 from physhsi.envs.perturb import PerturbConfig
+from physhsi.envs.raw_batch import RawBatch
 from physhsi.envs.scene_model import SceneTemplate, build_templates
 from physhsi.envs.tasks import TaskSpec, get_task
 from physhsi.envs.vec_env import VecEnv

@@ -8,7 +8,7 @@ import pytest
 from physhsi.config import Config
 from physhsi.config.schema import TaskConfig
 from physhsi.envs import make_env, tasks
-from physhsi.envs.batch import RawBatch
+from physhsi.envs.raw_batch import RawBatch
 from physhsi.errors import ConfigError
 from physhsi.humanoid import constants
 from physhsi.humanoid.kinematics import forward_kinematics

@@ -1,8 +1,9 @@
 """`RawBatch`: the simulator quantities of M environments in preallocated [M, ...] arrays.
 
 The vector env gathers every env's row after each step in one compiled call (`batch_io.MjDataViews`), and
-each `EnvCore` writes its episode constants when an episode starts or the object moves (`write_episode`). Features, rewards and terminations are then computed for
-all M rows at once from these arrays (see `physhsi.envs.tasks`).
+each `EnvCore` writes its episode constants when an episode starts or the object moves (`write_episode`).
+Features, rewards and terminations are then computed for all M rows at once from these arrays (see
+`physhsi.envs.tasks`). (`learner/batch.py` is the other batch: a PPO training batch of tensors.)
 """
 
 from __future__ import annotations
