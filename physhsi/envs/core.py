@@ -74,15 +74,13 @@ def _targets(task: TaskSpec, template: SceneTemplate, scale: float) -> np.ndarra
     """Returns the object-frame task targets [2, 3] at `scale` (carry targets are set at placement)."""
     out = np.zeros((2, 3))
     t = template.obj.targets.scaled(scale)
+    missing = t.missing(task.objects)
+    if missing:
+        fields = ", ".join(f"'targets.{name}'" for name in missing)
+        raise DataError(f"object {template.obj.name!r}: {fields} missing for the {task.objects} task")
     if task.objects == "sit":
-        if t.sit is None:
-            raise DataError(f"object {template.obj.name!r}: field 'targets.sit' is missing for the sit task")
         out[0] = t.sit
     elif task.objects == "lie":
-        if t.lie_hip is None or t.lie_head is None:
-            raise DataError(
-                f"object {template.obj.name!r}: fields 'targets.lie_hip/lie_head' missing for lie"
-            )
         out[0], out[1] = t.lie_hip, t.lie_head
     return out
 

@@ -41,7 +41,7 @@ def object_pool(task: str, cfg: Config, seed: int) -> list[SceneObject]:
         obj = families.make_instance(index[p][0], cfg.scene.seed, "train", index[p][1])
         # An instance whose target search failed (e.g. a bed whose mattress the ray cast missed) would stop
         # every reset that draws it; the next unpicked instance of the training set takes its place.
-        while not _has_targets(obj, task):
+        while obj.targets.missing(task):
             q = next(spare, None)
             if q is None:
                 raise ConfigError(
@@ -50,9 +50,3 @@ def object_pool(task: str, cfg: Config, seed: int) -> list[SceneObject]:
             obj = families.make_instance(index[q][0], cfg.scene.seed, "train", index[q][1])
         pool.append(obj)
     return pool
-
-
-def _has_targets(obj: SceneObject, task: str) -> bool:
-    """Returns whether `obj` has the targets `task` ('sit' | 'lie') needs."""
-    t = obj.targets
-    return t.sit is not None if task == "sit" else (t.lie_hip is not None and t.lie_head is not None)

@@ -103,11 +103,9 @@ def eval_config(cfg: Config, task: str, seconds: float = metrics.TIME_LIMIT_S) -
 
 
 def _check_targets(task: TaskSpec, objs: Sequence[SceneObject], where: str) -> None:
-    need = {"sit": ("sit",), "lie": ("lie_hip", "lie_head")}.get(task.objects, ())
     for obj in objs:
-        for name in need:
-            if getattr(obj.targets, name) is None:
-                raise DataError(f"{where}: object {obj.name!r} has no field 'targets.{name}' ({task.name})")
+        for name in obj.targets.missing(task.objects):
+            raise DataError(f"{where}: object {obj.name!r} has no field 'targets.{name}' ({task.name})")
 
 
 def eval_objects(task: TaskSpec, cfg: Config, objects: str) -> list[SceneObject]:

@@ -38,6 +38,10 @@ def _scale_point(p: Vec3 | None, s: float, lift: float) -> Vec3 | None:
     return (p[0] * s, p[1] * s, (p[2] - lift) * s + lift)
 
 
+# The target fields an object must have to serve a task; carry boxes get theirs when they are placed.
+TASK_TARGET_FIELDS: dict[str, tuple[str, ...]] = {"sit": ("sit",), "lie": ("lie_hip", "lie_head")}
+
+
 @dataclass(frozen=True)
 class Targets:
     """Interaction targets in the object frame (metres).
@@ -54,6 +58,10 @@ class Targets:
     lie_head: Vec3 | None = None
     grasp_points: tuple[Vec3, Vec3] | None = None
     grasp_normals: tuple[Vec3, Vec3] | None = None
+
+    def missing(self, task: str) -> tuple[str, ...]:
+        """Returns the fields `task` ('sit' | 'lie' | 'carry') needs that are None here (empty: all there)."""
+        return tuple(name for name in TASK_TARGET_FIELDS.get(task, ()) if getattr(self, name) is None)
 
     def scaled(self, s: float) -> Targets:
         """Returns the targets of the object uniformly scaled by `s` about its origin."""

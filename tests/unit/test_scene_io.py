@@ -12,7 +12,7 @@ import pytest
 from physhsi.errors import DataError
 from physhsi.scene.families import family_objects, make_box
 from physhsi.scene.io import load_object, load_objects_dir, save_object
-from physhsi.scene.objects import SceneObject
+from physhsi.scene.objects import SceneObject, Targets
 from physhsi.scene.parts import Part
 
 
@@ -75,3 +75,12 @@ def test_unreadable_json_and_missing_visual_name_the_file(tmp_path: Path) -> Non
         load_object(d)
     with pytest.raises(DataError, match="not found"):
         load_object(tmp_path / "nothing")
+
+
+def test_targets_missing_names_the_fields_a_task_needs() -> None:
+    """One rule for "this object can serve the task", used by the object pool, the env and evaluation."""
+    chair = Targets(sit=(0.1, 0.0, 0.55), seat_height=0.45)
+    half_bed = Targets(lie_hip=(0.0, 0.0, 0.6))
+    assert chair.missing("sit") == () and chair.missing("carry") == ()
+    assert chair.missing("lie") == ("lie_hip", "lie_head")
+    assert half_bed.missing("lie") == ("lie_head",) and half_bed.missing("sit") == ("sit",)
