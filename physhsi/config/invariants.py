@@ -12,6 +12,7 @@ from collections.abc import Callable
 from typing import Any
 
 from physhsi.config.schema import Config
+from physhsi.errors import ConfigError
 
 Rule = tuple[str, Callable[[Any], bool], str]  # (key path, predicate, requirement text)
 
@@ -181,3 +182,14 @@ def violations(cfg: Config) -> list[str]:
     if out:  # cross-key rules may not even be computable (e.g. control_hz = 0)
         return out
     return [message for ok, message in _cross_rules(cfg) if not ok]
+
+
+def require(cfg: Config, *keys: str) -> None:
+    """Raises ConfigError for the first of `keys` whose per-key rule `cfg` breaks (returns None when all hold).
+
+    For code that takes a Config built in Python (`Config()` + `dataclasses.replace`), which never passed
+    through the loader: it checks the same table, so a rule is still written once.
+    """
+    for key, ok, requirement in RULES:
+        if key in keys and not ok(_get(cfg, key)):
+            raise ConfigError(f"{key} = {_get(cfg, key)!r}: {requirement}")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from physhsi.config import Config
+from physhsi.config.invariants import require
 from physhsi.errors import ConfigError
 from physhsi.scene import families
 from physhsi.scene.objects import SceneObject
@@ -27,9 +28,8 @@ def object_pool(task: str, cfg: Config, seed: int) -> list[SceneObject]:
         return [families.make_box(cfg.scene.box_size)]
     if task not in families.TASK_FAMILIES:
         raise ConfigError(f"task.name: no object families for task {task!r}")
+    require(cfg, "env.scene_pool_size")
     size = cfg.env.scene_pool_size
-    if size < 1:
-        raise ConfigError(f"env.scene_pool_size: must be >= 1, got {size}")
     index = _train_index(task, cfg.scene.train_instances)
     if not index:
         raise ConfigError(f"scene.train_instances: must be >= 1 for task {task!r}")

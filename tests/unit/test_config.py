@@ -191,3 +191,18 @@ def test_saved_config_redacts_the_redis_password(tmp_path: Path, url: str, saved
     if saved != url:  # a resumed run must get the real URL; the placeholder is refused in one line
         with pytest.raises(ConfigError, match=r"service\.redis_url: its password was redacted"):
             redis_client(saved)
+
+
+def test_a_config_built_in_python_meets_the_same_rule_table() -> None:
+    """`invariants.require` checks the loader's per-key rules for configs that never passed the loader."""
+    from physhsi.config.invariants import require
+    from physhsi.config.schema import EnvConfig
+    from physhsi.envs.objects import object_pool
+
+    bad = Config(env=EnvConfig(scene_pool_size=0))
+    require(Config(), "env.scene_pool_size", "ppo.batch_samples")  # the defaults hold
+    with pytest.raises(ConfigError, match=r"^env\.scene_pool_size = 0: must be a finite number >= 1$"):
+        require(bad, "env.scene_pool_size")
+    require(bad, "ppo.batch_samples")  # only the keys asked about
+    with pytest.raises(ConfigError, match=r"env\.scene_pool_size = 0: must be a finite number >= 1"):
+        object_pool("sit", bad, seed=0)
