@@ -53,7 +53,7 @@ def checkpointer_for(learner: Learner, run_dir: str | Path, keep: int) -> Checkp
     from learner.checkpoint import save_checkpoint
     from physhsi.run.checkpoint_file import checkpoint_path, prune_checkpoints
 
-    def write(update: int) -> str:
+    def write() -> str:
         path = save_checkpoint(learner, checkpoint_path(run_dir, learner.version))
         prune_checkpoints(run_dir, keep)
         return str(path)

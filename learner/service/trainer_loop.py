@@ -31,7 +31,7 @@ def core_counters(core: Any) -> dict[str, float]:
     return {str(k): float(v) for k, v in dict(counters or {}).items()}
 
 
-Checkpointer = Callable[[int], str]  # (update number) -> path written; it was built for its core
+Checkpointer = Callable[[], str]  # writes a checkpoint of the core it was built for; returns the path
 
 
 class TrainingLoop:
@@ -102,7 +102,7 @@ class TrainingLoop:
         """Writes a checkpoint through the checkpointer; returns its path (None without a checkpointer)."""
         if self.checkpointer is None:
             return None
-        path = self.checkpointer(self.updates)
+        path = self.checkpointer()
         self.tracker.checkpointed(path, self.updates)
         return path
 

@@ -18,8 +18,7 @@ import numpy as np
 from physhsi.config import Config
 from physhsi.errors import DataError
 from physhsi.models import InferencePolicy, PolicyState
-
-POLICY_PREFIX = "policy."
+from physhsi.run.checkpoint_file import POLICY_PREFIX, checkpoint_config, policy_tensors, read_checkpoint
 
 
 @dataclass(frozen=True)
@@ -36,17 +35,11 @@ def policy_state_from_payload(payload: dict[str, Any], source: str | Path = "che
 
     Raises DataError naming `source` and the field when the payload has no usable policy tensors.
     """
-    learner = payload.get("learner")
-    nets = learner.get("nets") if isinstance(learner, dict) else None
-    if not isinstance(nets, dict):
-        raise DataError(f"{source}: checkpoint field 'learner.nets' is missing")
-    arrays: dict[str, np.ndarray] = {}
-    for key, value in nets.items():
-        if key.startswith(POLICY_PREFIX):
-            if not hasattr(value, "detach"):
-                raise DataError(f"{source}: checkpoint field 'learner.nets.{key}' is not a tensor")
-            arrays[key[len(POLICY_PREFIX) :]] = value.detach().cpu().numpy().copy()
-    version = learner.get("version", 0) if isinstance(learner, dict) else 0
+    arrays = {
+        key[len(POLICY_PREFIX) :]: value.detach().cpu().numpy().copy()
+        for key, value in policy_tensors(payload, source).items()
+    }
+    version = payload["learner"].get("version", 0)
     try:
         state = PolicyState.from_arrays({**arrays, "version": np.asarray(int(version), dtype=np.int64)})
         InferencePolicy.from_state(state)  # fail here, naming the file, if the shapes don't fit together
@@ -60,8 +53,5 @@ def load_policy(path: str | Path) -> LoadedPolicy:
 
     Raises DataError (missing, torn or foreign file; missing fields) or ConfigError (bad stored config).
     """
-    # physhsi.run.checkpoint_file owns the file format (magic string, weights_only load, field checks).
-    from physhsi.run.checkpoint_file import checkpoint_config, read_checkpoint
-
     payload = read_checkpoint(path)
     return LoadedPolicy(policy_state_from_payload(payload, path), checkpoint_config(payload, path), str(path))

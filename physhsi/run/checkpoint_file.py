@@ -29,21 +29,35 @@ from physhsi.config.loader import build
 from physhsi.errors import ConfigError, DataError
 
 FORMAT = "physhsi-learner-checkpoint-v1"
+POLICY_PREFIX = "policy."  # the policy's keys in 'learner.nets' (Networks.state_dict of its `policy` module)
 _NAME = re.compile(r"^ckpt_(\d{8})\.pt$")
 _TEMP = re.compile(
     r"^\.ckpt_\d{8}\.pt\.tmp-(\d+)$"
 )  # `write_payload`'s temp name; the number is the writer's pid
 
 
+def policy_tensors(payload: dict[str, Any], source: str | Path = "checkpoint") -> dict[str, torch.Tensor]:
+    """Returns the policy's tensors in a checkpoint payload, keyed as in `Networks.state_dict()`
+    (`policy.net.0.weight`, `policy.obs_norm.mean`, ...). Raises DataError naming `source` and the field
+    when 'learner.nets' is missing, holds no `policy.` tensor, or one of them is not a tensor."""
+    learner = payload.get("learner")
+    nets = learner.get("nets") if isinstance(learner, dict) else None
+    if not isinstance(nets, dict):
+        raise DataError(f"{source}: checkpoint field 'learner.nets' is missing")
+    policy = {k: v for k, v in nets.items() if k.startswith(POLICY_PREFIX)}
+    if not policy:
+        raise DataError(f"{source}: checkpoint field 'learner.nets' holds no policy tensors")
+    for key, value in policy.items():
+        if not isinstance(value, torch.Tensor):
+            raise DataError(f"{source}: checkpoint field 'learner.nets.{key}' is not a tensor")
+    return policy
+
+
 def export_release(source: str | Path, target: str | Path) -> Path:
     """Writes the policy-only release checkpoint of the full checkpoint `source` to `target`; returns it."""
     payload = read_checkpoint(source)
-    learner = payload["learner"]
-    nets = learner.get("nets") if isinstance(learner, dict) else None
-    if not isinstance(nets, dict) or not any(k.startswith("policy.") for k in nets):
-        raise DataError(f"{source}: checkpoint field 'learner.nets' holds no policy tensors")
-    policy = {k: v.clone() for k, v in nets.items() if k.startswith("policy.")}
-    slim = {"nets": policy, "version": int(learner.get("version", 0)), "release": True}
+    policy = {k: v.clone() for k, v in policy_tensors(payload, source).items()}
+    slim = {"nets": policy, "version": int(payload["learner"].get("version", 0)), "release": True}
     return write_payload({"format": FORMAT, "config_yaml": payload["config_yaml"], "learner": slim}, target)
 
 
