@@ -26,7 +26,7 @@ from physhsi.envs.tasks import TaskSpec, episode_steps
 from physhsi.errors import DataError
 from physhsi.humanoid import constants
 from physhsi.motion.library import CharacterState
-from physhsi.scene.objects import HIP_ABOVE_SURFACE
+from physhsi.scene.objects import HIP_ABOVE_SURFACE, TASK_TARGET_FIELDS
 
 CLEARANCE = 0.6  # m, minimum horizontal gap between the root and the object's bounding circle at reset
 PENETRATION_TOL = 0.02  # m, deepest character-object contact a re-seated reference start may have
@@ -78,10 +78,8 @@ def _targets(task: TaskSpec, template: SceneTemplate, scale: float) -> np.ndarra
     if missing:
         fields = ", ".join(f"'targets.{name}'" for name in missing)
         raise DataError(f"object {template.obj.name!r}: {fields} missing for the {task.objects} task")
-    if task.objects == "sit":
-        out[0] = t.sit
-    elif task.objects == "lie":
-        out[0], out[1] = t.lie_hip, t.lie_head
+    for k, name in enumerate(TASK_TARGET_FIELDS.get(task.objects, ())):  # sit: [sit]; lie: [hip, head]
+        out[k] = getattr(t, name)
     return out
 
 
